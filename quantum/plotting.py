@@ -1,0 +1,53 @@
+"""Figures (matplotlib, imported lazily, Agg backend: no screen needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["plot_spectrum"]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_spectrum(result, path: str | Path) -> None:
+    """Two panels: the computed levels against the exact ones (where known), and |ψ|² of
+    the lowest mode on the surface. The format follows the file suffix."""
+    plt = _pyplot()
+    fig = plt.figure(figsize=(11, 4.8))
+    ax = fig.add_subplot(1, 2, 1)
+    n = np.arange(len(result.eigenvalues))
+    ax.plot(n, result.eigenvalues, "o", ms=5, label=f"{result.method} (dof {result.dof})")
+    if result.exact is not None:
+        ax.plot(n, result.exact, "_", ms=14, mew=2, color="k", label="exact")
+    ax.set_xlabel("index n")
+    ax.set_ylabel("E")
+    ax.set_title(f"{result.surface}, s = {result.spin}")
+    ax.legend()
+    ax3 = fig.add_subplot(1, 2, 2, projection="3d")
+    d = result.bundle.dirichlet
+    xyz = result.bundle.xyz if d is None else result.bundle.xyz[~d]
+    density = np.abs(result.eigenvectors[:, 0]) ** 2
+    faces = result.bundle.info.get("faces")
+    if faces is not None and d is None:
+        tri = ax3.plot_trisurf(xyz[:, 0], xyz[:, 1], xyz[:, 2], triangles=faces,
+                               cmap="viridis", linewidth=0, antialiased=False)
+        tri.set_array(density[faces].mean(axis=1))
+        fig.colorbar(tri, ax=ax3, shrink=0.6, label="|ψ₀|²")
+    else:
+        sc = ax3.scatter(xyz[:, 0], xyz[:, 1], xyz[:, 2], c=density, s=4, cmap="viridis")
+        fig.colorbar(sc, ax=ax3, shrink=0.6, label="|ψ₀|²")
+    ax3.set_box_aspect(np.ptp(xyz, axis=0) + 1e-12)
+    ax3.set_title(f"|ψ|² of the lowest mode, E = {result.eigenvalues[0]:.6g}")
+    fig.tight_layout()
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    fig.savefig(path, format=fmt, dpi=110)
+    plt.close(fig)
