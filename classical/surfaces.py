@@ -15,14 +15,26 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from .errors import CurvedspinError
-from .formula import FormulaError, parse_number
+from .formula import FormulaError, parse_formula, parse_number
 from .geometry import GeometryError, Manifold
 
-__all__ = ["sphere", "SurfaceSpec", "SURFACES", "make_surface", "SurfaceError"]
+__all__ = ["sphere", "spheroid", "torus", "revolution", "graph", "SurfaceSpec", "SURFACES",
+           "make_surface", "resolve_params", "SurfaceError"]
 
 
 class SurfaceError(CurvedspinError):
     """An unknown surface or an invalid parameter (one-line message)."""
+
+
+def _number(x: float) -> sp.Expr:
+    """An exact sympy number where x is an integer (keeps the symbolic results tidy)."""
+    x = float(x)
+    return sp.Integer(int(x)) if x.is_integer() else sp.Float(x)
+
+
+def _positive(name: str, value: float) -> None:
+    if not (math.isfinite(value) and value > 0):
+        raise SurfaceError(f"{name} must be a positive number, got {value}")
 
 
 def sphere(radius: float = 1.0) -> Manifold:
@@ -32,33 +44,174 @@ def sphere(radius: float = 1.0) -> Manifold:
     Frame e_1 = ∂_θ/R, e_2 = ∂_φ/(R sinθ); e_1 × e_2 is the outward normal.
     Coframe θ^1 = R dθ, θ^2 = R sinθ dφ, connection ω = −cosθ dφ, K = 1/R².
     """
-    if not radius > 0 or not math.isfinite(radius):
-        raise SurfaceError(f"radius must be a positive number, got {radius}")
+    _positive("radius", radius)
     th, ph = sp.symbols("theta phi", real=True)
-    R = sp.Float(radius) if not float(radius).is_integer() else sp.Integer(int(radius))
+    R = _number(radius)
     X = [R * sp.sin(th) * sp.cos(ph), R * sp.sin(th) * sp.sin(ph), R * sp.cos(th)]
     return Manifold([th, ph], embedding=X, domain=[(0.0, math.pi), (0.0, 2 * math.pi)],
                     periodic=[False, True], name="sphere", params={"radius": float(radius)})
 
 
+def spheroid(a: float = 1.0, c: float = 0.5) -> Manifold:
+    """The spheroid with equatorial radius a and polar semi-axis c (oblate c < a, prolate c > a).
+
+    Coordinates (θ, φ) ∈ (0, π) × [0, 2π), X = (a sinθ cosφ, a sinθ sinφ, c cosθ);
+    e_1 ∥ ∂_θ (along the meridian, southward), e_2 ∥ ∂_φ; e_1 × e_2 is the outward normal.
+    """
+    _positive("a", a)
+    _positive("c", c)
+    th, ph = sp.symbols("theta phi", real=True)
+    A, C = _number(a), _number(c)
+    X = [A * sp.sin(th) * sp.cos(ph), A * sp.sin(th) * sp.sin(ph), C * sp.cos(th)]
+    return Manifold([th, ph], embedding=X, domain=[(0.0, math.pi), (0.0, 2 * math.pi)],
+                    periodic=[False, True], name="spheroid", params={"a": a, "c": c})
+
+
+def torus(R: float = 2.0, r: float = 1.0) -> Manifold:
+    """The torus of revolution with tube radius r round a circle of radius R > r > 0.
+
+    Coordinates (θ, φ) ∈ [0, 2π)², θ poloidal (θ = 0 on the outer equator), φ toroidal;
+    X = ((R + r cosθ) cosφ, (R + r cosθ) sinφ, r sinθ). e_1 ∥ ∂_θ, e_2 ∥ ∂_φ; e_1 × e_2 is
+    the inward normal (toward the tube's core circle). K = cosθ / (r (R + r cosθ)).
+    """
+    _positive("R", R)
+    _positive("r", r)
+    if not r < R:
+        raise SurfaceError(f"the torus needs R > r > 0, got R={R}, r={r}")
+    th, ph = sp.symbols("theta phi", real=True)
+    RR, rr = _number(R), _number(r)
+    rho = RR + rr * sp.cos(th)
+    X = [rho * sp.cos(ph), rho * sp.sin(ph), rr * sp.sin(th)]
+    return Manifold([th, ph], embedding=X, domain=[(0.0, 2 * math.pi), (0.0, 2 * math.pi)],
+                    periodic=[True, True], name="torus", params={"R": R, "r": r})
+
+
+_PROFILE_TOL = 1e-9
+
+
+def revolution(rho: str = "sin(t)", z: str = "-cos(t)", tmin: float = 0.0,
+               tmax: float = math.pi) -> Manifold:
+    """A surface of revolution X = (ρ(t) cosφ, ρ(t) sinφ, z(t)), t ∈ (tmin, tmax).
+
+    ``rho`` and ``z`` are formulas in t (parsed safely). An end where ρ vanishes is a pole
+    (ρ must be positive inside). The profile is periodic in t when it closes up smoothly
+    (ρ, z and their first derivatives equal at both ends): a torus-like surface.
+    Coordinates (t, φ); e_1 ∥ ∂_t, e_2 ∥ ∂_φ; the normal e_1 × e_2 points to the left of the
+    profile curve (ż, −ρ̇)/|·|… i.e. outward when the profile runs from the south to the
+    north pole with ρ > 0 (z increasing), inward when it runs north to south.
+    """
+    t, ph = sp.symbols("t phi", real=True)
+    try:
+        rho_e, z_e = parse_formula(rho, [t]), parse_formula(z, [t])
+    except FormulaError as exc:
+        raise SurfaceError(f"profile: {exc}") from None
+    if not (math.isfinite(tmin) and math.isfinite(tmax) and tmin < tmax):
+        raise SurfaceError(f"the profile needs tmin < tmax, got tmin={tmin}, tmax={tmax}")
+    _check_profile(t, rho_e, z_e, tmin, tmax)
+    f = sp.lambdify(t, [rho_e, z_e, sp.diff(rho_e, t), sp.diff(z_e, t)], "math")
+    a, b = f(tmin), f(tmax)
+    closed = all(abs(x - y) <= _PROFILE_TOL * (1 + abs(x)) for x, y in zip(a, b, strict=True))
+    X = [rho_e * sp.cos(ph), rho_e * sp.sin(ph), z_e]
+    return Manifold([t, ph], embedding=X, domain=[(tmin, tmax), (0.0, 2 * math.pi)],
+                    periodic=[closed, True], name="revolution",
+                    params={"rho": rho, "z": z, "tmin": tmin, "tmax": tmax})
+
+
+def _check_profile(t: sp.Symbol, rho: sp.Expr, z: sp.Expr, tmin: float, tmax: float,
+                   samples: int = 2001) -> None:
+    """Refuse profiles that are not finite, not positive inside, or not regular (speed 0)."""
+    import numpy as np
+
+    tt = np.linspace(tmin, tmax, samples)
+    f = sp.lambdify(t, [rho, z, sp.diff(rho, t), sp.diff(z, t)], "numpy")
+    with np.errstate(all="ignore"):
+        vals = [np.broadcast_to(np.asarray(v, dtype=float), tt.shape) for v in f(tt)]
+    for name, v in zip(("rho", "z", "rho'", "z'"), vals, strict=True):
+        bad = ~np.isfinite(v)
+        if bad.any():
+            raise SurfaceError(f"{name}(t) is not finite at t = {tt[np.argmax(bad)]:.6g}")
+    r, _, dr, dz = vals
+    inner = r[1:-1]
+    if np.any(inner <= 0):
+        raise SurfaceError(f"rho(t) must be positive inside the profile; rho = "
+                           f"{inner.min():.3g} at t = {tt[1:-1][np.argmin(inner)]:.6g}")
+    speed = np.hypot(dr, dz)
+    if np.any(speed <= 1e-12):
+        raise SurfaceError(f"the profile is degenerate (zero speed) at t = "
+                           f"{tt[np.argmin(speed)]:.6g}")
+    for end, rv in ((tmin, r[0]), (tmax, r[-1])):
+        if rv < -1e-12:
+            raise SurfaceError(f"rho(t) is negative at t = {end:.6g}")
+
+
+def graph(h: str = "0.2*sin(x)*cos(y)", Lx: float = 2 * math.pi,
+          Ly: float = 2 * math.pi) -> Manifold:
+    """A periodic height field z = h(x, y) over [0, Lx) × [0, Ly): a bumpy flat torus.
+
+    Coordinates (x, y), X = (x, y, h(x, y)); the chart is not orthogonal (g_xy = h_x h_y).
+    e_1 ∥ ∂_x, e_2 the Gram–Schmidt completion of ∂_y; e_1 × e_2 is the upward normal.
+    h must be periodic with periods Lx, Ly (checked numerically). Total curvature is zero.
+    """
+    _positive("Lx", Lx)
+    _positive("Ly", Ly)
+    x, y = sp.symbols("x y", real=True)
+    try:
+        h_e = parse_formula(h, [x, y])
+    except FormulaError as exc:
+        raise SurfaceError(f"height: {exc}") from None
+    import numpy as np
+
+    f = sp.lambdify((x, y), [h_e, sp.diff(h_e, x), sp.diff(h_e, y)], "numpy")
+    xs, ys = np.meshgrid(np.linspace(0, Lx, 65), np.linspace(0, Ly, 65), indexing="ij")
+    with np.errstate(all="ignore"):
+        vals = [np.broadcast_to(np.asarray(v, float), xs.shape) for v in f(xs, ys)]
+    for name, v in zip(("h", "h_x", "h_y"), vals, strict=True):
+        bad = ~np.isfinite(v)
+        if bad.any():
+            i = np.argmax(bad.ravel())
+            raise SurfaceError(f"{name} is not finite at (x, y) = "
+                               f"({xs.ravel()[i]:.6g}, {ys.ravel()[i]:.6g})")
+    hv = vals[0]
+    scale = 1 + np.max(np.abs(hv))
+    if np.max(np.abs(hv[0] - hv[-1])) > 1e-9 * scale or \
+            np.max(np.abs(hv[:, 0] - hv[:, -1])) > 1e-9 * scale:
+        raise SurfaceError(f"h(x, y) is not periodic with periods Lx={Lx:g}, Ly={Ly:g}")
+    return Manifold([x, y], embedding=[x, y, h_e], domain=[(0.0, Lx), (0.0, Ly)],
+                    periodic=[True, True], name="graph", params={"h": h, "Lx": Lx, "Ly": Ly})
+
+
 @dataclass(frozen=True)
 class SurfaceSpec:
-    """A catalogue entry: the factory, its coordinates and its parameters with defaults."""
+    """A catalogue entry: the factory, its coordinates and its parameters with defaults.
+
+    A parameter whose default is a string is a formula (kept as text, parsed by the
+    factory); the others are numbers (``"2*pi"`` is accepted).
+    """
 
     factory: Callable[..., Manifold]
     coords: tuple[str, ...]
-    params: Mapping[str, float] = field(default_factory=dict)
+    params: Mapping[str, float | str] = field(default_factory=dict)
     summary: str = ""
 
 
 SURFACES: dict[str, SurfaceSpec] = {
     "sphere": SurfaceSpec(sphere, ("theta", "phi"), {"radius": 1.0},
                           "round sphere, X = radius (sinθ cosφ, sinθ sinφ, cosθ)"),
+    "spheroid": SurfaceSpec(spheroid, ("theta", "phi"), {"a": 1.0, "c": 0.5},
+                            "X = (a sinθ cosφ, a sinθ sinφ, c cosθ); oblate c < a, prolate c > a"),
+    "torus": SurfaceSpec(torus, ("theta", "phi"), {"R": 2.0, "r": 1.0},
+                         "X = ((R + r cosθ) cosφ, (R + r cosθ) sinφ, r sinθ), θ poloidal"),
+    "revolution": SurfaceSpec(revolution, ("t", "phi"),
+                              {"rho": "sin(t)", "z": "-cos(t)", "tmin": 0.0, "tmax": math.pi},
+                              "X = (rho(t) cosφ, rho(t) sinφ, z(t)), t in (tmin, tmax)"),
+    "graph": SurfaceSpec(graph, ("x", "y"), {"h": "0.2*sin(x)*cos(y)", "Lx": 2 * math.pi,
+                                             "Ly": 2 * math.pi},
+                         "periodic height field z = h(x, y) over [0, Lx) x [0, Ly)"),
 }
 
 
 def resolve_params(name: str, params: Mapping[str, str | float] | None = None
-                   ) -> dict[str, float]:
+                   ) -> dict[str, float | str]:
     """The full parameter set of surface ``name``: defaults overridden by ``params``."""
     if name not in SURFACES:
         raise SurfaceError(f"unknown surface {name!r} (known: {', '.join(sorted(SURFACES))})")
@@ -69,6 +222,9 @@ def resolve_params(name: str, params: Mapping[str, str | float] | None = None
             known = ", ".join(spec.params) or "none"
             raise SurfaceError(f"unknown parameter {key!r} for surface {name!r} "
                                f"(parameters: {known})")
+        if isinstance(spec.params[key], str):
+            values[key] = str(raw)
+            continue
         try:
             values[key] = parse_number(raw, key)
         except FormulaError as exc:

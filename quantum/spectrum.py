@@ -75,9 +75,16 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
         sigma = default_shift(H, M)
     lu = spla.splu(sps.csc_matrix(H - sigma * M))
     op = spla.LinearOperator(H.shape, matvec=lu.solve, dtype=H.dtype)
-    w, v = spla.eigsh(H, k, M=M, sigma=sigma, OPinv=op, which="LM", tol=tol)
+    # A few eigenpairs beyond k: Arnoldi can miss a member of the (2l+1)-fold cluster that
+    # the k-th level cuts through (seen on the mesh with s = 3/2, k = 20); the buffer makes
+    # the k-th value the k-th of a converged, larger set. A seeded start vector makes runs
+    # reproducible.
+    nev = min(n - 2, k + max(6, k // 4))
+    rng = np.random.default_rng(20261212)
+    v0 = rng.standard_normal(n) + (1j * rng.standard_normal(n) if H.dtype.kind == "c" else 0)
+    w, v = spla.eigsh(H, nev, M=M, sigma=sigma, OPinv=op, which="LM", tol=tol, v0=v0)
     w = np.real(w)
-    order = np.argsort(w)
+    order = np.argsort(w)[:k]
     w, v = w[order], v[:, order]
     # M-orthonormalise: Arnoldi (complex case) returns vectors that are orthonormal only
     # to the convergence tolerance, and degenerate clusters may come back mixed

@@ -32,7 +32,8 @@ from classical.errors import CurvedspinError
 
 from ..bundle import DiscreteBundle
 
-__all__ = ["TriangleMesh", "MeshError", "icosphere", "mesh_bundle", "face_holonomy"]
+__all__ = ["TriangleMesh", "MeshError", "icosphere", "mesh_bundle", "face_holonomy",
+           "check_spin_structure"]
 
 
 class MeshError(CurvedspinError):
@@ -253,6 +254,8 @@ def mesh_bundle(mesh: TriangleMesh) -> DiscreteBundle:
     rho_he = sign_he * rho[edge_of_he]
     lifted, spinor_ok = _lift_spin_structure(mesh, rho_he, K_f, edge_of_he, sign_he, rho)
 
+    if spinor_ok:
+        _check_face_holonomies(lifted[edge_of_he] * sign_he, K_f, mesh.euler_characteristic)
     mass = np.bincount(mesh.faces.reshape(-1), weights=np.repeat(mesh.face_areas / 3, 3),
                        minlength=mesh.n_vertices)
     return DiscreteBundle(
@@ -262,6 +265,25 @@ def mesh_bundle(mesh: TriangleMesh) -> DiscreteBundle:
               "halfedge_edge": edge_of_he, "halfedge_sign": sign_he,
               "euler_characteristic": mesh.euler_characteristic},
     )
+
+
+def _check_face_holonomies(rho_he: np.ndarray, K_f: np.ndarray, chi: int,
+                           tol: float = 1e-9) -> None:
+    """e^{is·hol_f} = e^{isK_f} for every face at s = 1/2 (hence for every half-integer s)."""
+    hol = rho_he.reshape(-1, 3).sum(axis=1)
+    bad = np.abs(np.exp(0.5j * hol) - np.exp(0.5j * K_f)) > tol
+    if np.any(bad):
+        f = int(np.flatnonzero(bad)[0])
+        raise MeshError(f"no spin structure: the holonomy of face {f} is {hol[f]:.6g}, "
+                        f"not its curvature {K_f[f]:.6g} modulo 4π (χ = {chi})")
+
+
+def check_spin_structure(bundle: DiscreteBundle, tol: float = 1e-9) -> None:
+    """Raise MeshError, naming the face, unless every face holonomy of e^{isρ} is e^{isK_f}
+    for half-integer s (i.e. the lifted angles are a spin structure)."""
+    e, s = bundle.info["halfedge_edge"], bundle.info["halfedge_sign"]
+    _check_face_holonomies(s * bundle.angles[e], bundle.info["face_curvature"],
+                           bundle.info["euler_characteristic"], tol)
 
 
 def face_holonomy(bundle: DiscreteBundle) -> np.ndarray:

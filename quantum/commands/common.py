@@ -1,0 +1,98 @@
+"""Pieces every sub-command shares: one-line errors, argument types, safe output, progress."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import NoReturn
+
+from classical.errors import CurvedspinError
+
+__all__ = ["UsageError", "Parser", "positive_float", "surface_param", "check_output",
+           "atomic_write", "progress", "add_surface_arguments", "PLOT_FORMATS"]
+
+PLOT_FORMATS = (".png", ".pdf", ".svg")
+
+
+class UsageError(CurvedspinError):
+    """Bad command-line input: reported as one line, exit status 2."""
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:  # one line, not usage + message
+        raise UsageError(message)
+
+
+def positive_float(text: str) -> float:
+    """A positive number; accepts safe formulas such as ``2*pi``."""
+    from classical.formula import FormulaError, parse_number
+
+    try:
+        value = parse_number(text)
+    except FormulaError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return value
+
+
+def surface_param(text: str) -> tuple[str, str]:
+    """``KEY=VALUE`` of ``--param``."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip() or not value.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    return key.strip(), value.strip()
+
+
+def add_surface_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--surface NAME`` and repeatable ``--param KEY=VALUE``."""
+    parser.add_argument("--surface", default="sphere",
+                        help="catalogue surface (default sphere; see `curvedspin surfaces`)")
+    parser.add_argument("--param", action="append", type=surface_param, default=[],
+                        metavar="KEY=VALUE", help="surface parameter, e.g. radius=2 "
+                        "(repeatable)")
+
+
+def check_output(path: Path | None, suffixes: Sequence[str], flag: str) -> None:
+    """Refuse an output path before any work is done."""
+    if path is None:
+        return
+    if path.suffix.lower() not in suffixes:
+        raise UsageError(f"{flag} {path}: the file name must end in {' or '.join(suffixes)}")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"{flag} {path}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise UsageError(f"{flag} {path}: directory {parent} is not writable")
+
+
+def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it into place,
+    so that a failure never leaves a partial file under the requested name."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix,
+                               dir=path.parent if str(path.parent) else ".")
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+@contextmanager
+def progress(total: int, quiet: bool, desc: str) -> Iterator:
+    """A tqdm bar on a terminal; nothing when stderr is piped or with --quiet."""
+    from tqdm import tqdm
+
+    disable = quiet or not sys.stderr.isatty()
+    bar = tqdm(total=total, desc=desc, disable=disable, leave=False, file=sys.stderr)
+    try:
+        yield bar
+    finally:
+        bar.close()

@@ -1,0 +1,123 @@
+"""``curvedspin eigs`` (the default command): the k lowest levels of Hψ = E Mψ.
+
+    curvedspin [eigs] [--surface sphere] [--param radius=1] [--spin S] [--method grid|mesh|auto]
+               [--resolution N] [--k K] [--hbar H] [--mass M] [--json] [--out FILE.npz]
+               [--plot FILE.png] [--quiet]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from .common import (
+    PLOT_FORMATS,
+    add_surface_arguments,
+    atomic_write,
+    check_output,
+    positive_float,
+    progress,
+)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("eigs", help="the k lowest levels (the default command)")
+    add_surface_arguments(p)
+    p.add_argument("--spin", default="1", help="spin weight s: integer or half-integer "
+                   "(1, -2, 1/2, 0.5); default 1")
+    p.add_argument("--method", default="auto", choices=("auto", "grid", "mesh"),
+                   help="discretisation (default auto)")
+    p.add_argument("--resolution", type=int, default=None,
+                   help="grid: cells across the first coordinate (default 128); "
+                   "mesh: icosphere subdivision level (default 6)")
+    p.add_argument("--k", type=int, default=20, help="number of eigenpairs (default 20)")
+    p.add_argument("--hbar", type=positive_float, default=1.0, help="ħ (default 1)")
+    p.add_argument("--mass", type=positive_float, default=1.0, help="m (default 1)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--out", type=Path, help="write eigenvalues, eigenvectors, xyz (.npz)")
+    p.add_argument("--plot", type=Path, help="write a figure (.png, .pdf, .svg)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from quantum.solve import solve_spectrum
+
+    check_output(args.out, (".npz",), "--out")
+    check_output(args.plot, PLOT_FORMATS, "--plot")
+    with progress(1, args.quiet, f"{args.surface}: eigenpairs") as bar:
+        res = solve_spectrum(args.surface, params=dict(args.param), spin=args.spin,
+                             method=args.method, resolution=args.resolution, k=args.k,
+                             hbar=args.hbar, mass=args.mass)
+        bar.update()
+    if args.out is not None:
+        free = slice(None) if res.bundle.dirichlet is None else ~res.bundle.dirichlet
+        payload = {"eigenvalues": res.eigenvalues, "eigenvectors": res.eigenvectors,
+                   "xyz": res.bundle.xyz[free], "spin": float(res.spin),
+                   "exact": res.exact if res.exact is not None else np.array([])}
+
+        def write_npz(tmp: Path) -> None:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **payload)
+
+        atomic_write(args.out, write_npz)
+    if args.plot is not None:
+        from quantum.plotting import plot_spectrum
+
+        atomic_write(args.plot, lambda tmp: plot_spectrum(res, tmp))
+    if args.json:
+        print(json.dumps(summary(res)))
+    else:
+        print(format_table(res))
+    return 0
+
+
+def summary(res) -> dict:
+    """The --json object (its keys are a contract for scripts)."""
+    return {
+        "surface": res.surface, "params": res.params, "spin": str(res.spin),
+        "method": res.method, "resolution": res.resolution, "dof": res.dof,
+        "eigenvalues": res.eigenvalues.tolist(),
+        "exact": res.exact.tolist() if res.exact is not None else None,
+        "multiplets": [{"energy": m.energy, "multiplicity": m.multiplicity}
+                       for m in res.multiplets],
+        "timings": {k: round(v, 6) for k, v in res.timings.items()},
+    }
+
+
+def format_table(res) -> str:
+    """The human-readable report: one row per eigenvalue, then unknowns and timings."""
+    pars = ", ".join(f"{k}={v:g}" if not isinstance(v, str) else f"{k}={v}"
+                     for k, v in res.params.items())
+    lines = [f"{res.surface} ({pars}), spin s = {res.spin}, method {res.method}, "
+             f"resolution {res.resolution}"]
+    # the top multiplet may continue past the k-th eigenvalue: marked "+" unless the exact
+    # degeneracy shows it is complete
+    mult = {}
+    for m in res.multiplets:
+        text = str(m.multiplicity)
+        if m.start + m.multiplicity == len(res.eigenvalues):
+            complete = res.exact_l is not None and 2 * res.exact_l[m.start] + 1 == m.multiplicity
+            text += "" if complete else "+"
+        for i in range(m.start, m.start + m.multiplicity):
+            mult[i] = text
+    if res.exact is not None:
+        lines.append(f"{'n':>4} {'E':>14} {'exact E':>14} {'rel. error':>11} {'l':>5} "
+                     f"{'mult':>5}")
+        rel = res.relative_error
+        for i, E in enumerate(res.eigenvalues):
+            l = res.exact_l[i]
+            l_text = f"{int(l)}" if float(l).is_integer() else f"{int(2 * l)}/2"
+            lines.append(f"{i:>4} {E:>14.8f} {res.exact[i]:>14.8f} {rel[i]:>11.2e} "
+                         f"{l_text:>5} {mult[i]:>5}")
+    else:
+        lines.append(f"{'n':>4} {'E':>14} {'mult':>5}")
+        for i, E in enumerate(res.eigenvalues):
+            lines.append(f"{i:>4} {E:>14.8f} {mult[i]:>5}")
+    t = res.timings
+    lines.append(f"unknowns: {res.dof}   assemble: {t['assemble_s']:.2f} s   "
+                 f"solve: {t['solve_s']:.2f} s")
+    return "\n".join(lines)

@@ -1,0 +1,129 @@
+"""The `curvedspin` command line: the contract of flags, JSON keys and npz keys; bad input."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from quantum.cli import main
+
+FAST = ["--resolution", "8", "--quiet"]
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_json_contract(capsys):
+    code, out, err = run(capsys, "--json", "--k", "9", *FAST)
+    assert code == 0 and err == ""
+    obj = json.loads(out)          # exactly one JSON object on stdout
+    assert set(obj) >= {"surface", "params", "spin", "method", "resolution", "dof",
+                        "eigenvalues", "exact", "multiplets", "timings"}
+    assert obj["surface"] == "sphere" and obj["params"] == {"radius": 1.0}
+    assert obj["spin"] == "1" and obj["method"] == "grid" and obj["resolution"] == 8
+    assert obj["dof"] == 2 * 8 * 8 and len(obj["eigenvalues"]) == 9
+    assert obj["exact"][:3] == [0.5, 0.5, 0.5]
+    assert [m["multiplicity"] for m in obj["multiplets"]] == [3, 5, 1]
+    assert set(obj["timings"]) == {"assemble_s", "solve_s"}
+
+
+def test_eigs_subcommand_and_options(capsys):
+    code, out, _ = run(capsys, "eigs", "--spin", "1/2", "--method", "mesh", "--resolution",
+                       "2", "--k", "6", "--hbar", "2", "--mass", "0.5", "--param",
+                       "radius=2", "--json", "--quiet")
+    obj = json.loads(out)
+    assert code == 0 and obj["spin"] == "1/2" and obj["method"] == "mesh"
+    # E = ħ²(l(l+1) − s²)/(2mR²) = 4·(3/4 − 1/4)/(2·0.5·4) = 0.5
+    assert obj["exact"][0] == pytest.approx(0.5)
+    assert abs(obj["eigenvalues"][0] - 0.5) < 0.02
+
+
+def test_table_output(capsys):
+    code, out, err = run(capsys, "--k", "5", *FAST)
+    lines = out.strip().splitlines()
+    assert code == 0
+    assert lines[0].startswith("sphere (radius=1), spin s = 1, method grid, resolution 8")
+    assert lines[1].split() == ["n", "E", "exact", "E", "rel.", "error", "l", "mult"]
+    assert len(lines) == 2 + 5 + 1
+    assert lines[-1].startswith("unknowns: 128")
+    assert lines[-2].split()[-1] == "2+"          # the l = 2 multiplet is cut by k = 5
+
+
+def test_out_and_plot_files(tmp_path, capsys):
+    npz, png = tmp_path / "spec.npz", tmp_path / "spec.png"
+    code, _, _ = run(capsys, "--k", "4", "--out", str(npz), "--plot", str(png), *FAST)
+    assert code == 0
+    data = np.load(npz)
+    assert {"eigenvalues", "eigenvectors", "xyz"} <= set(data.files)
+    assert data["eigenvectors"].shape == (128, 4) and data["xyz"].shape == (128, 3)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.npz", "spec.png"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--spin", "0.3"], "spin must be an integer or half-integer"),
+    (["--spin", "abc"], "spin must be"),
+    (["--resolution", "0"], "resolution must be a positive integer"),
+    (["--resolution", "-3"], "resolution must be a positive integer"),
+    (["--resolution", "x"], "invalid int value"),
+    (["--k", "0"], "k must be a positive integer"),
+    (["--k", "-1"], "k must be a positive integer"),
+    (["--surface", "cube"], "unknown surface 'cube'"),
+    (["--param", "height=2"], "unknown parameter 'height'"),
+    (["--param", "radius"], "expected KEY=VALUE"),
+    (["--param", "radius=-1"], "radius must be a positive number"),
+    (["--param", "radius=__import__('os')"], "not allowed"),
+    (["--method", "mesh", "--resolution", "14"], "more than the"),
+    (["--resolution", "100000"], "more than the"),
+    (["--k", "500", "--resolution", "4"], "exceeds the 32 unknowns"),
+    (["--hbar", "0"], "must be positive"),
+    (["--method", "fem"], "invalid choice"),
+    (["--bogus"], "unrecognized arguments"),
+    (["--out", "/nonexistent/dir/x.npz"], "does not exist"),
+    (["--out", "x.txt"], "must end in .npz"),
+    (["--plot", "x.gif"], "must end in"),
+])
+def test_bad_input_one_line_exit_2(capsys, tmp_path, monkeypatch, argv, message):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, *argv, "--quiet")
+    assert code == 2
+    assert err.count("\n") == 1 and err.startswith("curvedspin: error: ")
+    assert message in err
+    assert "Traceback" not in err and out == ""
+    assert list(tmp_path.iterdir()) == []            # nothing written
+
+
+def test_no_partial_output_on_failure(tmp_path, capsys):
+    out = tmp_path / "x.npz"
+    code, _, _ = run(capsys, "--spin", "0.3", "--out", str(out))
+    assert code == 2 and not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_surfaces_listing(capsys):
+    code, out, _ = run(capsys, "surfaces")
+    assert code == 0
+    for name in ("sphere", "spheroid", "torus", "revolution", "graph"):
+        assert name in out
+    assert "coordinates (theta, phi)" in out
+
+
+def test_console_script_runs_as_a_process(tmp_path):
+    """The installed entry point (or the module) as a real process, output piped: no
+    progress bar on stderr."""
+    exe = [sys.executable, "-m", "quantum.cli"]
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.run([*exe, "--k", "3", "--resolution", "6"], capture_output=True,
+                          text=True, timeout=120, cwd=tmp_path, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    assert "unknowns: 72" in proc.stdout
+    bad = subprocess.run([*exe, "--spin", "0.3"], capture_output=True, text=True,
+                         timeout=120, cwd=tmp_path, env=env)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1

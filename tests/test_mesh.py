@@ -1,0 +1,115 @@
+"""quantum.discretisations.mesh: icospheres, Levi-Civita transport, the spin structure."""
+
+import math
+from fractions import Fraction
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+from scipy.spatial.transform import Rotation
+
+from quantum.bundle import assemble, dirichlet_form
+from quantum.discretisations.mesh import (
+    MeshError,
+    TriangleMesh,
+    check_spin_structure,
+    face_holonomy,
+    icosphere,
+    mesh_bundle,
+)
+from quantum.exact import sphere_eigenvalues
+
+
+@pytest.mark.parametrize("level", [0, 1, 2, 3])
+def test_icosphere_counts_and_orientation(level):
+    m = icosphere(level, radius=2.0)
+    assert m.n_vertices == 10 * 4**level + 2
+    assert len(m.faces) == 20 * 4**level
+    assert m.euler_characteristic == 2
+    assert np.allclose(np.linalg.norm(m.vertices, axis=1), 2.0)
+    V, F = m.vertices, m.faces
+    normal = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    assert np.all(np.einsum("fk,fk->f", normal, V[F].mean(axis=1)) > 0)  # outward
+
+
+@pytest.mark.parametrize("level", [1, 3])
+def test_face_holonomy_is_the_face_curvature(level):
+    b = mesh_bundle(icosphere(level))
+    K = b.info["face_curvature"]
+    hol = face_holonomy(b)
+    # lifted: exact on every face but the root, which carries K_root − 2πχ
+    dev = (hol - K) / (2 * math.pi)
+    assert np.max(np.abs(dev[1:])) < 1e-12
+    assert abs(dev[0] + b.info["euler_characteristic"]) < 1e-12
+    # total curvature = 2πχ (Gauss–Bonnet), face holonomies of every spin = e^{isK_f}
+    assert abs(K.sum() - 4 * math.pi) < 1e-10
+    for s in (Fraction(1, 2), Fraction(1), Fraction(3, 2), Fraction(-5, 2)):
+        assert np.max(np.abs(np.exp(1j * float(s) * hol) - np.exp(1j * float(s) * K))) < 1e-10
+    assert b.spinor_ok
+    check_spin_structure(b)
+
+
+def test_a_wrong_lift_is_detected_naming_the_face():
+    b = mesh_bundle(icosphere(1))
+    angles = b.angles.copy()
+    angles[5] += 2 * math.pi                    # flips e^{isρ} on one edge for half-integer s
+    from dataclasses import replace
+
+    with pytest.raises(MeshError, match=r"no spin structure: the holonomy of face \d+"):
+        check_spin_structure(replace(b, angles=angles))
+
+
+def test_principal_square_roots_are_not_a_spin_structure():
+    """Taking √ of the s = 1 transports gives a wrong, non-converging s = 1/2 spectrum."""
+    errs_right, errs_wrong = [], []
+    for level in (1, 2, 3):
+        b = mesh_bundle(icosphere(level))
+        H, M = assemble(b, Fraction(1, 2))
+        U1 = b.transports(1)
+        Lw = dirichlet_form(b.n_nodes, b.edges, b.weights, np.sqrt(U1))
+        exact, _ = sphere_eigenvalues(Fraction(1, 2), 8)
+        Md = M.toarray().real
+        right = sla.eigh(H.toarray(), Md, eigvals_only=True, subset_by_index=(0, 7))
+        wrong = sla.eigh(0.5 * Lw.toarray(), Md, eigvals_only=True, subset_by_index=(0, 7))
+        errs_right.append(np.max(np.abs(right - exact) / exact))
+        errs_wrong.append(np.max(np.abs(wrong - exact) / exact))
+    # second order: the error falls ~4x per level; the wrong one stays O(1)
+    assert errs_right[-1] < 0.03 and errs_right[-1] < errs_right[0] / 10
+    assert min(errs_wrong) > 0.05                # O(1) error that refinement does not cure
+
+
+def test_rotated_icosphere_gives_the_same_spectrum():
+    mesh = icosphere(3)
+    R = Rotation.random(random_state=2).as_matrix()
+    for s in (Fraction(1), Fraction(1, 2)):
+        w = [sla.eigh(*(A.toarray() for A in assemble(mesh_bundle(m), s)), eigvals_only=True)
+             for m in (mesh, mesh.rotated(R))]
+        # intrinsic operator: only rounding in the edge lengths and angles differs
+        assert np.max(np.abs(w[0] - w[1])) < 1e-10
+
+
+def _tetra():
+    V = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], float)
+    F = np.array([[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]])
+    return V, F
+
+
+def test_bad_meshes_are_refused_with_one_line():
+    V, F = _tetra()
+    mesh_bundle(TriangleMesh(V, F))             # the good one works
+    cases = {
+        "only one face": F[:3],
+        "same orientation": np.vstack([F[:3], F[3][::-1]]),
+        "repeats a vertex": np.vstack([F, [[0, 0, 1]]]),
+        "does not exist": np.vstack([F[:3], [[1, 3, 7]]]),
+    }
+    for message, faces in cases.items():
+        with pytest.raises(MeshError, match=message) as info:
+            mesh_bundle(TriangleMesh(V, faces))
+        assert "\n" not in str(info.value)
+    with pytest.raises(MeshError, match="degenerate"):
+        Vd = V.copy()
+        Vd[3] = (Vd[0] + Vd[1]) / 2             # two faces collapse to zero area
+        mesh_bundle(TriangleMesh(Vd, F))
+    with pytest.raises(MeshError, match="not connected"):
+        mesh_bundle(TriangleMesh(np.vstack([V, V + 5]), np.vstack([F, F + 4])))
