@@ -75,11 +75,10 @@ def test_sparse_path_matches_dense_path():
     solve on the same matrices, and the eigenvectors must be M-orthonormal."""
     import scipy.linalg as sla
 
+    from classical.surfaces import sphere
     from quantum.bundle import assemble
     from quantum.discretisations import discretise
     from quantum.spectrum import lowest_eigenpairs
-
-    from classical.surfaces import sphere
 
     b = discretise(sphere(), "mesh", 4)                    # 2562 unknowns: sparse path
     H, M = assemble(b, Fraction(3, 2))
