@@ -1,0 +1,599 @@
+"""Spectral azimuthal-block solver for surfaces of revolution.
+
+A surface of revolution in its chart (t, φ) has the metric g = g_tt(t) dt² + ρ(t)² dφ², the
+frame e_1 = ∂_t/√g_tt, e_2 = ∂_φ/ρ (the frame of every other method here) and the connection
+ω = ω_φ(t) dφ with ω_φ = −ρ'/√g_tt (unit sphere: −cosθ). Nothing depends on φ, so ψ = f(t)e^{imφ}
+reduces Ĥ = (ħ²/2m) D*D, D = d − isω, exactly to one 1D problem per azimuthal number m:
+
+    E ∫ |f|² ρ√g_tt dt = (ħ²/2m) ∫ [ |f'|²/g_tt + (m − sω_φ)² |f|²/ρ² ] ρ√g_tt dt.
+
+**Which m.** The frame winds once round a pole (ω_φ → ∓1 at the first/last end), so for
+half-integer s the component ψ is antiperiodic in φ and m ∈ s + ℤ on sphere-like surfaces (a
+pole at both ends of t). On torus-like surfaces (t periodic, ρ > 0) the frame is global and the
+spin structure is a choice, ``spin_structure`` = (t-letter)(φ-letter), each 'p' (ψ periodic in
+that coordinate, in this frame) or 'a' (antiperiodic): φ-letter 'p' → m ∈ ℤ, 'a' → m ∈ ℤ + ½;
+t-letter 'a' → f(t + L) = −f(t). "pp" (the default) is the structure trivialised by the frame
+(e_t, e_φ), the torus's non-bounding "Lie group" structure; relative to a constant frame of R³
+this frame turns once round each generator of an embedded torus, so the structure induced by
+the embedding (restricting the spinors of R³) is "aa". The choice matters only for
+half-integer s: integer s (a line bundle, not a spinor) requires "pp".
+
+**Basis (poles).** Near a pole f ∼ r^{|m_eff|}·(analytic), m_eff = m − sω_φ(pole): m + s at
+the first end, m − s at the last (integers, since m ∈ s + ℤ). With x ∈ [−1, 1] linear in t,
+and b = |m + s|, a = |m − s|, the Galerkin basis is
+
+    f_j(x) = (1 − x)^a (1 + x)^b p_j(x),   j = 0 … n−1,
+
+p_j the orthonormal Jacobi polynomials of weight (1 − x)^{2a+1}(1 + x)^{2b+1}. As ρ has a
+simple zero at each pole, ρ√g_tt dt = (1 − x²)·μ(x) dx with μ analytic and positive, so the
+mass matrix is the identity perturbed by a bounded positive weight: well conditioned for every
+m. Every integrand is a polynomial times an analytic function (the factor (m − sω_φ)²/ρ
+is analytic: its 1/ρ is cancelled by (1 ± x)^{2b}, or by (m − sω_φ)² = O(ρ²) where m_eff = 0),
+so Gauss–Legendre quadrature with 2n + a + b + 32 nodes converges geometrically. On the unit
+sphere the eigenfunctions are (1 − cosθ)^{b/2}(1 + cosθ)^{a/2}·P^{(b,a)}_n(cosθ), entire in θ
+after the weight is divided out, and the blocks give l(l + 1) − s² to rounding (tests).
+
+**Basis (periodic t).** A real Fourier basis cos kτ, sin kτ, τ = 2π(t − t_0)/L, k ∈ ℤ≥0
+('p') or k ∈ ℤ≥0 + ½ ('a'), with the trapezoid rule (spectral for periodic analytic data).
+
+**Which blocks (the m-range guarantee).** The kinetic term is ≥ 0, so every eigenvalue of
+block m is ≥ B(m) = (ħ²/2m) min_t (m − sω_φ)²/ρ². For |m| > |s|·max|ω_φ| every factor
+(m − sω_φ)² grows with |m|, so B is monotone outward. All blocks with |m| ≤ |s|max|ω_φ| + 1
+are solved, then m is stepped outward on each side until 0.99·B(m) exceeds the current k-th
+lowest eigenvalue E_k. Galerkin eigenvalues are upper bounds (Rayleigh–Ritz), so E_k only falls
+as blocks are added and never lies below the true k-th level: every later block lies wholly
+above E_k and no level below it is missed. The minimum is taken over 4096 samples of the
+profile; the 1 % discount covers the sampling error (relative O(10⁻⁶) for smooth profiles).
+
+**Resolution.** n basis functions per block (n = 48 by default). With ``resolution=None`` the
+solve is repeated with n doubled while an eigenvector of the k lowest levels keeps a
+coefficient tail (the norm of its last n/8 coefficients) above 10⁻⁸ (eigenvalue errors go like
+the tail squared: ≲ 10⁻¹⁴), up to n = 768. The catalogue surfaces converge at n = 48
+(tests: doubling changes the 40 lowest levels by < 10⁻¹⁰ relative; measured ≲ 10⁻¹⁴).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from fractions import Fraction
+from functools import lru_cache
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.special import gammaln
+
+from classical.errors import CurvedspinError
+from classical.geometry import Manifold
+
+from ..spin import is_half_integer, parse_spin
+
+__all__ = ["AxisymError", "AxisymSpectrum", "SPIN_STRUCTURES", "DEFAULT_RESOLUTION",
+           "is_axisymmetric", "axisym_spectrum", "block_matrices", "block_lower_bound",
+           "allowed_m"]
+
+SPIN_STRUCTURES = ("pp", "pa", "ap", "aa")
+DEFAULT_RESOLUTION = 48
+MAX_RESOLUTION = 768
+TAIL_TOLERANCE = 1e-8
+_BOUND_SAMPLES = 4096
+_BOUND_SAFETY = 0.99
+_POLE_TOL = 1e-12       # g_φφ(end) / max g_φφ below this: the end is a pole (as in grid.py)
+_SYMMETRY_TOL = 1e-10   # relative φ-dependence / off-diagonal metric allowed
+_MAX_BLOCKS = 20000
+
+
+class AxisymError(CurvedspinError):
+    """The axisymmetric solver cannot treat this input (one-line message)."""
+
+
+# ---------------------------------------------------------------------------- geometry
+def _symmetry_problem(manifold: Manifold) -> str | None:
+    """Why ``manifold`` is not a surface of revolution in its chart, or None if it is."""
+    m = manifold
+    if m.dim != 2:
+        return f"the axisymmetric solver needs a surface, got dimension {m.dim}"
+    if m.domain is None:
+        return "the axisymmetric solver needs the coordinate domain"
+    (t0, t1), (p0, p1) = m.domain
+    u, v = (str(c) for c in m.coords)
+    if not m.periodic[1] or abs((p1 - p0) - 2 * math.pi) > 1e-12 * 2 * math.pi:
+        return f"not a surface of revolution: {v} must be periodic with period 2π"
+    g = m.metric
+    if not (g[0, 1] == 0 and not g.has(m.coords[1])):
+        # symbolic test inconclusive (or negative): decide numerically at sample points
+        tt = t0 + (t1 - t0) * np.linspace(0.03, 0.97, 17)
+        pp = p0 + (p1 - p0) * np.linspace(0.0, 1.0, 9, endpoint=False)
+        T, P = np.meshgrid(tt, pp, indexing="ij")
+        gv = m.metric_at(T, P)
+        with np.errstate(all="ignore"):
+            off = np.abs(gv[..., 0, 1]) / np.sqrt(np.abs(gv[..., 0, 0] * gv[..., 1, 1]))
+        if not np.all(off <= _SYMMETRY_TOL):
+            return f"not a surface of revolution in ({u}, {v}): the metric is not diagonal"
+        for i in (0, 1):
+            d = gv[..., i, i]
+            if np.max(np.abs(d - d[:, :1])) > _SYMMETRY_TOL * np.max(np.abs(d)):
+                return (f"not a surface of revolution in ({u}, {v}): the metric depends "
+                        f"on {v}")
+    return None
+
+
+def is_axisymmetric(manifold: Manifold) -> bool:
+    """True if the chart is (t, φ) with g = g_tt(t) dt² + ρ(t)² dφ², φ of period 2π."""
+    return _symmetry_problem(manifold) is None
+
+
+class _Profile:
+    """ρ(t), √g_tt(t), ω_φ(t) of a surface of revolution, with cached quadrature grids."""
+
+    def __init__(self, manifold: Manifold) -> None:
+        problem = _symmetry_problem(manifold)
+        if problem:
+            raise AxisymError(problem)
+        self.manifold = manifold
+        (self.t0, self.t1), (self.phi0, _) = manifold.domain
+        self.L = self.t1 - self.t0
+        self.periodic = bool(manifold.periodic[0])
+        self._grids: dict[tuple[str, int], tuple[np.ndarray, ...]] = {}
+        mid = self.t0 + self.L * np.linspace(0.01, 0.99, 99)
+        g_mid = manifold.metric_at(mid, np.full_like(mid, self.phi0))[..., 1, 1]
+        g_end = manifold.metric_at(np.array([self.t0, self.t1]),
+                                   np.full(2, self.phi0))[..., 1, 1]
+        scale = float(np.max(g_mid))
+        if not np.all(np.isfinite(g_mid)) or np.min(g_mid) <= 0:
+            raise AxisymError("the profile radius ρ must be positive inside the chart")
+        pole = [bool(abs(x) <= _POLE_TOL * scale) for x in g_end]
+        if self.periodic and any(pole):
+            raise AxisymError("a periodic profile cannot have a pole (ρ = 0)")
+        if not self.periodic and not all(pole):
+            where = "either end" if not any(pole) else "one end"
+            raise AxisymError(f"the profile has a boundary at {where} (no pole, not periodic):"
+                              " only closed surfaces are supported by the axisymmetric solver")
+        if not self.periodic:
+            # a smooth pole has ω_φ → −1 at the first end and +1 at the last (|ρ'| = √g_tt);
+            # anything else is a cone point, where f ∼ r^{|m_eff|} would not hold
+            eps = 1e-7 * self.L
+            _, _, w = self.at(np.array([self.t0 + eps, self.t1 - eps]))
+            for end, val, want in ((self.t0, w[0], -1.0), (self.t1, w[1], 1.0)):
+                if not abs(val - want) < 1e-4:
+                    raise AxisymError(f"the pole at t = {end:.6g} is not smooth (a cone "
+                                      f"point: ω_φ → {val:.6g}, not {want:+.0f})")
+        # samples for the lower bound B(m) (interior points: the poles are excluded)
+        ts = self.t0 + self.L * (np.arange(_BOUND_SAMPLES) + 0.5) / _BOUND_SAMPLES
+        rho, sg, w = self.at(ts)
+        self.bound_rho2, self.bound_omega = rho**2, w
+        # the shift of the inverted block pencils: 4π/area, the scale of the lowest levels
+        self.sigma0 = 2.0 / float(np.sum(rho * sg) * self.L / _BOUND_SAMPLES)
+        self.omega_max = float(np.max(np.abs(w)))
+
+    def at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(ρ, √g_tt, ω_φ) at the points t, from the Manifold's cached numeric evaluators."""
+        t = np.asarray(t, dtype=float)
+        phi = np.full_like(t, self.phi0)
+        g = self.manifold.metric_at(t, phi)
+        omega = self.manifold.connection_form_at(t, phi)[..., 0, 1, 1]
+        return np.sqrt(g[..., 1, 1]), np.sqrt(g[..., 0, 0]), np.asarray(omega, float)
+
+    def grid(self, kind: str, nq: int) -> tuple[np.ndarray, ...]:
+        """Quadrature (x, t, weights in t) and (ρ, √g_tt, ω_φ) there: once per size."""
+        key = (kind, nq)
+        if key not in self._grids:
+            if kind == "legendre":
+                x, w = _leggauss(nq)
+                t = self.t0 + 0.5 * self.L * (x + 1.0)
+                wt = 0.5 * self.L * w
+            else:  # uniform trapezoid on the period; x is the angle τ
+                x = 2 * math.pi * np.arange(nq) / nq
+                t = self.t0 + self.L * np.arange(nq) / nq
+                wt = np.full(nq, self.L / nq)
+            self._grids[key] = (x, t, wt, *self.at(t))
+        return self._grids[key]
+
+
+@lru_cache(maxsize=64)
+def _leggauss(n: int) -> tuple[np.ndarray, np.ndarray]:
+    x, w = np.polynomial.legendre.leggauss(n)
+    x.setflags(write=False)
+    w.setflags(write=False)
+    return x, w
+
+
+# ---------------------------------------------------------------------------- bases
+def _jacobi_orthonormal(n: int, alpha: float, beta: float, x: np.ndarray,
+                        derivative: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """p_j(x), j < n, orthonormal for the weight (1 − x)^α (1 + x)^β on [−1, 1], and p_j'.
+
+    Three-term recurrence of the Jacobi matrix (stable upward in j), differentiated for p_j';
+    shape (n, len(x)) (rows contiguous: each step is a few vector operations).
+    """
+    x = np.asarray(x, dtype=float).ravel()
+    ab = alpha + beta
+    log_mu0 = ((ab + 1) * math.log(2.0) + gammaln(alpha + 1) + gammaln(beta + 1)
+               - gammaln(ab + 2))
+    j = np.arange(n + 1, dtype=float)
+    two = 2 * j + ab
+    with np.errstate(divide="ignore", invalid="ignore"):
+        diag = (beta**2 - alpha**2) / (two * (two + 2))
+        off = np.sqrt(4 * j * (j + alpha) * (j + beta) * (j + ab)
+                      / (two**2 * (two + 1) * (two - 1)))
+        inv = 1.0 / off          # inv[0] = ∞ is never used
+    diag[0] = (beta - alpha) / (ab + 2)
+    diag, inv, off = diag.tolist(), inv.tolist(), off.tolist()
+    P = np.empty((n, x.size))
+    P[0] = math.exp(-0.5 * log_mu0)
+    D = None
+    if derivative:
+        D = np.empty((n, x.size))
+        D[0] = 0.0
+    for i in range(n - 1):
+        # x p_i = off_{i+1} p_{i+1} + diag_i p_i + off_i p_{i−1}
+        xi = x - diag[i]
+        nxt = xi * P[i]
+        if i:
+            nxt -= off[i] * P[i - 1]
+        np.multiply(nxt, inv[i + 1], out=P[i + 1])
+        if derivative:
+            nd = xi * D[i]
+            nd += P[i]
+            if i:
+                nd -= off[i] * D[i - 1]
+            np.multiply(nd, inv[i + 1], out=D[i + 1])
+    return P, D
+
+
+class _PoleBasis:
+    """f_j = (1 − x)^a (1 + x)^b p_j^{(2a+1, 2b+1)}(x), x = 2(t − t_0)/L − 1 (module doc)."""
+
+    def __init__(self, profile: _Profile, spin: Fraction, n: int) -> None:
+        self.profile, self.spin, self.n = profile, spin, n
+
+    def exponents(self, m: Fraction) -> tuple[int, int]:
+        """(a, b) = (|m − s|, |m + s|): the regularity at the last / first pole."""
+        a, b = abs(m - self.spin), abs(m + self.spin)
+        if a.denominator != 1 or b.denominator != 1:
+            raise AxisymError(f"m = {m} is not in s + ℤ (s = {self.spin})")
+        return int(a), int(b)
+
+    def quadrature_size(self, m: Fraction) -> int:
+        a, b = self.exponents(m)
+        nq = 2 * self.n + a + b + 32
+        return -(-nq // 32) * 32  # rounded up: neighbouring m share one geometry evaluation
+
+    def values(self, m: Fraction, x: np.ndarray, derivative: bool = False
+               ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Basis values (and d/dt) at x ∈ [−1, 1]; shape (len(x), n)."""
+        a, b = self.exponents(m)
+        x = np.asarray(x, dtype=float).ravel()
+        P, D = _jacobi_orthonormal(self.n, 2 * a + 1, 2 * b + 1, x, derivative)
+        with np.errstate(divide="ignore"):
+            logw = (a * np.log1p(-x) if a else 0.0) + (b * np.log1p(x) if b else 0.0)
+        w = np.exp(logw) * np.ones_like(x)
+        F = (P * w).T
+        if not derivative:
+            return F, None
+        # (w p)' = w (p' + (b/(1+x) − a/(1−x)) p), dx/dt = 2/L; only used at interior nodes
+        dlog = b / (1 + x) - a / (1 - x)
+        dF = ((D + dlog * P) * (w * (2 / self.profile.L))).T
+        return F, dF
+
+    def matrices(self, m: Fraction) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(kinetic, potential, mass) matrices of block m, without the factor ħ²/2m."""
+        x, _, wt, rho, sg, om = self.profile.grid("legendre", self.quadrature_size(m))
+        F, dF = self.values(m, x, derivative=True)
+        return _assemble(F, dF, wt, rho, sg, om, float(m), float(self.spin))
+
+    def to_x(self, t: np.ndarray) -> np.ndarray:
+        p = self.profile
+        x = 2 * (np.asarray(t, dtype=float) - p.t0) / p.L - 1
+        if np.any(np.abs(x) > 1 + 1e-12):
+            raise AxisymError(f"t outside the chart [{p.t0:.6g}, {p.t1:.6g}]")
+        return np.clip(x, -1.0, 1.0)
+
+
+class _FourierBasis:
+    """Real Fourier modes in τ = 2π(t − t_0)/L: integer ('p') or half-integer ('a') k."""
+
+    def __init__(self, profile: _Profile, spin: Fraction, antiperiodic: bool, n: int) -> None:
+        self.profile, self.spin = profile, spin
+        L = profile.L
+        if antiperiodic:
+            kmax = max(1, n // 2)
+            ks = np.repeat(np.arange(kmax) + 0.5, 2)
+            kinds = np.tile([0, 1], kmax)          # 0: cos, 1: sin
+            norm = np.full(2 * kmax, math.sqrt(2 / L))
+        else:
+            kmax = n // 2
+            ks = np.concatenate([[0.0], np.repeat(np.arange(1, kmax + 1), 2)])
+            kinds = np.concatenate([[0], np.tile([0, 1], kmax)])
+            norm = np.concatenate([[math.sqrt(1 / L)], np.full(2 * kmax, math.sqrt(2 / L))])
+        # ordered by |k|: the last coefficients are the highest wavenumbers (for the tail test)
+        self.k, self.kind, self.norm = ks, kinds, norm
+        self.n = len(ks)
+
+    def quadrature_size(self, m: Fraction) -> int:
+        return -(-(2 * self.n + 64) // 32) * 32
+
+    def values(self, m: Fraction, tau: np.ndarray, derivative: bool = False
+               ) -> tuple[np.ndarray, np.ndarray | None]:
+        arg = np.asarray(tau, dtype=float)[..., None] * self.k
+        c, s = np.cos(arg), np.sin(arg)
+        F = np.where(self.kind == 0, c, s) * self.norm
+        if not derivative:
+            return F, None
+        dF = np.where(self.kind == 0, -s, c) * (self.k * self.norm * 2 * math.pi
+                                                / self.profile.L)
+        return F, dF
+
+    def matrices(self, m: Fraction) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        x, _, wt, rho, sg, om = self.profile.grid("uniform", self.quadrature_size(m))
+        F, dF = self.values(m, x, derivative=True)
+        return _assemble(F, dF, wt, rho, sg, om, float(m), float(self.spin))
+
+    def to_x(self, t: np.ndarray) -> np.ndarray:
+        p = self.profile
+        return 2 * math.pi * (np.asarray(t, dtype=float) - p.t0) / p.L
+
+
+def _assemble(F: np.ndarray, dF: np.ndarray, wt: np.ndarray, rho: np.ndarray, sg: np.ndarray,
+              om: np.ndarray, m: float, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """∫ f_i' f_j' ρ/√g_tt, ∫ f_i f_j (m − sω_φ)² √g_tt/ρ, ∫ f_i f_j ρ√g_tt (all dt)."""
+    K = (dF * (wt * rho / sg)[:, None]).T @ dF
+    V = (F * (wt * (m - s * om) ** 2 * sg / rho)[:, None]).T @ F
+    M = (F * (wt * rho * sg)[:, None]).T @ F
+    return 0.5 * (K + K.T), 0.5 * (V + V.T), 0.5 * (M + M.T)
+
+
+# ---------------------------------------------------------------------------- lattice
+def _check_spin_structure(profile: _Profile, spin: Fraction, spin_structure: str) -> None:
+    if spin_structure not in SPIN_STRUCTURES:
+        raise AxisymError(f"unknown spin structure {spin_structure!r} "
+                          f"(known: {', '.join(SPIN_STRUCTURES)})")
+    if spin_structure != "pp":
+        if not profile.periodic:
+            raise AxisymError("a surface with poles has a unique spin structure: use 'pp' "
+                              "(the default)")
+        if not is_half_integer(spin):
+            raise AxisymError(f"a spin structure only applies to half-integer spin "
+                              f"(s = {spin}): use 'pp'")
+
+
+def _m_offset(profile: _Profile, spin: Fraction, spin_structure: str) -> Fraction:
+    """m ∈ offset + ℤ: s + ℤ with poles, ℤ or ℤ + ½ (φ-letter) on a torus."""
+    if not profile.periodic:
+        return spin - math.floor(spin)
+    return Fraction(1, 2) if spin_structure[1] == "a" else Fraction(0)
+
+
+def allowed_m(manifold: Manifold, spin: str | float | Fraction, m_max: float,
+              spin_structure: str = "pp") -> list[Fraction]:
+    """The azimuthal numbers |m| ≤ m_max allowed for this surface, spin and spin structure."""
+    s = parse_spin(spin)
+    profile = _Profile(manifold)
+    _check_spin_structure(profile, s, spin_structure)
+    return _lattice(_m_offset(profile, s, spin_structure), m_max)
+
+
+def _lattice(offset: Fraction, m_max: float) -> list[Fraction]:
+    lo = math.ceil(-m_max - offset)
+    hi = math.floor(m_max - offset)
+    return [offset + j for j in range(lo, hi + 1)]
+
+
+def _lower_bound(profile: _Profile, spin: Fraction, m: Fraction) -> float:
+    """min_t (m − sω_φ)²/ρ² over the samples (without ħ²/2m): E_min(m) ≥ this."""
+    return float(np.min((float(m) - float(spin) * profile.bound_omega) ** 2
+                        / profile.bound_rho2))
+
+
+def block_lower_bound(manifold: Manifold, spin: str | float | Fraction, m: float, *,
+                      hbar: float = 1.0, mass: float = 1.0) -> float:
+    """B(m) = (ħ²/2m) min_t (m − sω_φ)²/ρ²: no eigenvalue of block m lies below it."""
+    s = parse_spin(spin)
+    return hbar**2 / (2 * mass) * _lower_bound(_Profile(manifold), s, Fraction(m))
+
+
+# ---------------------------------------------------------------------------- solver
+def _make_basis(profile: _Profile, spin: Fraction, spin_structure: str, n: int
+                ) -> _PoleBasis | _FourierBasis:
+    if profile.periodic:
+        return _FourierBasis(profile, spin, spin_structure[0] == "a", n)
+    return _PoleBasis(profile, spin, n)
+
+
+def block_matrices(manifold: Manifold, spin: str | float | Fraction, m: float, n: int, *,
+                   spin_structure: str = "pp", hbar: float = 1.0, mass: float = 1.0
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(H, M) of azimuthal block m with n basis functions: H c = E M c (real symmetric).
+
+    H = (ħ²/2m)(∫ f_i' f_j'/g_tt + (m − sω_φ)² f_i f_j/ρ²) and M = ∫ f_i f_j, both with
+    the measure ρ√g_tt dt; the basis is described in the module docstring.
+    """
+    s = parse_spin(spin)
+    profile = _Profile(manifold)
+    _check_spin_structure(profile, s, spin_structure)
+    mm = Fraction(m).limit_denominator(2)
+    if (mm - _m_offset(profile, s, spin_structure)).denominator != 1:
+        raise AxisymError(f"m = {m} is not an allowed azimuthal number here")
+    K, V, M = _make_basis(profile, s, spin_structure, int(n)).matrices(mm)
+    return hbar**2 / (2 * mass) * (K + V), M
+
+
+@dataclass
+class AxisymSpectrum:
+    """The k lowest levels of a surface of revolution, block by block.
+
+    Attributes
+    ----------
+    eigenvalues : (k,) sorted energies.
+    m : (k,) the azimuthal number of each level (ψ_n ∝ e^{i m φ}).
+    index : (k,) the position of each level inside its block.
+    blocks : m → (block eigenvalues (n,), coefficients (n, n)), every block computed; column j
+        is the j-th eigenfunction's coefficients in the block's basis, normalised so that
+        ∫ |f|² ρ√g_tt dt = 1 (ψ = f e^{imφ}/√(2π) then has unit norm: ``evaluate``).
+    resolution : basis functions per block (n).
+    tail : the largest coefficient tail of the k returned eigenvectors (convergence gauge).
+    """
+
+    eigenvalues: np.ndarray
+    m: np.ndarray
+    index: np.ndarray
+    blocks: Mapping[Fraction, tuple[np.ndarray, np.ndarray]]
+    resolution: int
+    spin: Fraction
+    spin_structure: str
+    hbar: float
+    mass: float
+    tail: float
+    m_max: float
+    _basis: _PoleBasis | _FourierBasis = field(repr=False)
+
+    @property
+    def k(self) -> int:
+        return len(self.eigenvalues)
+
+    def block_functions(self, m: float, t: np.ndarray) -> np.ndarray:
+        """f_j(t) of every eigenfunction of block m: shape (len(t), n), ∫|f_j|²ρ√g_tt dt = 1."""
+        key = Fraction(m).limit_denominator(2)
+        if key not in self.blocks:
+            raise AxisymError(f"block m = {m} was not computed")
+        F, _ = self._basis.values(key, self._basis.to_x(np.ravel(t)))
+        return F @ self.blocks[key][1]
+
+    def evaluate(self, t: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        """ψ_n(t, φ) = f_n(t) e^{imφ}/√(2π) at the points, shape (npoints, k).
+
+        Unit norm: ∫|ψ_n|² dA = 1, dA = ρ√g_tt dt dφ. The gauge is the frame e_1 ∥ ∂_t,
+        e_2 ∥ ∂_φ (as in the grid method); for half-integer m, ψ is antiperiodic in φ, so φ
+        is taken as the chart value (e.g. in [0, 2π)), not modulo 2π.
+        """
+        t, phi = np.broadcast_arrays(np.asarray(t, float), np.asarray(phi, float))
+        t, phi = t.ravel(), phi.ravel()
+        x = self._basis.to_x(t)
+        out = np.empty((t.size, self.k), dtype=complex)
+        for key in sorted(set(Fraction(v).limit_denominator(2) for v in self.m)):
+            sel = np.flatnonzero(self.m == float(key))
+            F, _ = self._basis.values(key, x)
+            f = F @ self.blocks[key][1][:, self.index[sel]]
+            out[:, sel] = f * (np.exp(1j * float(key) * phi) / math.sqrt(2 * math.pi))[:, None]
+        return out
+
+
+def _solve_block(basis: _PoleBasis | _FourierBasis, m: Fraction, shift: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues (ascending) and M-orthonormal coefficient vectors of block m.
+
+    The pencil is solved inverted, M v = μ (A + σM) v with E = 1/μ − σ, after scaling the
+    basis to unit diagonal of A + σM. A = K + V has eigenvalues up to ∼n⁴, so the direct
+    eigh(A, M) has absolute errors ∼ε·n⁴ (4·10⁻¹² relative on the unit sphere at n = 48);
+    the scaled A + σM is well conditioned (κ ≲ 10³ measured) and the low levels, the large μ, come
+    out to a few ε relative at every n.
+    """
+    K, V, M = basis.matrices(m)
+    A = K + V + shift * M
+    d = 1.0 / np.sqrt(np.diag(A))
+    A *= np.multiply.outer(d, d)
+    Ms = M * np.multiply.outer(d, d)
+    mu, v = sla.eigh(Ms, A)
+    mu, v = mu[::-1], v[:, ::-1]
+    c = d[:, None] * v / np.sqrt(mu)     # vᵀAv = 1 → cᵀMc = 1
+    return 1.0 / mu - shift, c
+
+
+def _tail(c: np.ndarray) -> np.ndarray:
+    """Norm of the last n/8 (≥ 2) coefficients of each column, relative to the column."""
+    n = c.shape[0]
+    q = max(2, n // 8)
+    return np.linalg.norm(c[-q:], axis=0) / np.linalg.norm(c, axis=0)
+
+
+def axisym_spectrum(manifold: Manifold, spin: str | float | Fraction, k: int, *,
+                    hbar: float = 1.0, mass: float = 1.0, resolution: int | None = None,
+                    spin_structure: str = "pp", m_max: float | None = None
+                    ) -> AxisymSpectrum:
+    """The k lowest levels of Ĥ = (ħ²/2m) D*D on a surface of revolution (module doc).
+
+    ``resolution`` is the number of basis functions per block (None: 48, doubled while the
+    eigenvectors are not converged). ``m_max`` fixes the blocks to |m| ≤ m_max instead of the
+    automatic, guaranteed range (for checks). ``spin_structure`` (torus-like surfaces,
+    half-integer s): "pp" (default), "pa", "ap", "aa" — t-letter then φ-letter, 'a' =
+    antiperiodic in the frame (e_t, e_φ); "aa" is the one induced from R³.
+    """
+    s = parse_spin(spin)
+    if isinstance(k, bool) or int(k) != k or k < 1:
+        raise AxisymError(f"k must be a positive integer, got {k}")
+    k = int(k)
+    if not (np.isfinite(hbar) and np.isfinite(mass) and hbar > 0 and mass > 0):
+        raise AxisymError("hbar and mass must be positive numbers")
+    if resolution is not None and (isinstance(resolution, bool) or int(resolution) != resolution
+                                   or not 2 <= resolution <= 4096):
+        raise AxisymError(f"resolution must be an integer between 2 and 4096, got {resolution}")
+    if isinstance(spin_structure, str):
+        spin_structure = spin_structure.strip().lower()
+    profile = _Profile(manifold)
+    _check_spin_structure(profile, s, spin_structure)
+    n = DEFAULT_RESOLUTION if resolution is None else int(resolution)
+    while True:
+        result = _solve(profile, s, k, n, spin_structure, m_max, hbar, mass)
+        if resolution is not None or result.tail <= TAIL_TOLERANCE or n >= MAX_RESOLUTION:
+            return result
+        n = min(2 * n, MAX_RESOLUTION)
+
+
+def _solve(profile: _Profile, s: Fraction, k: int, n: int, spin_structure: str,
+           m_max: float | None, hbar: float, mass: float) -> AxisymSpectrum:
+    basis = _make_basis(profile, s, spin_structure, n)
+    offset = _m_offset(profile, s, spin_structure)
+    blocks: dict[Fraction, tuple[np.ndarray, np.ndarray]] = {}
+
+    def shift(m: Fraction) -> float:
+        return profile.sigma0 + _lower_bound(profile, s, m)
+
+    def kth() -> float:
+        vals = np.concatenate([w for w, _ in blocks.values()]) if blocks else np.empty(0)
+        return float(np.partition(vals, k - 1)[k - 1]) if len(vals) >= k else math.inf
+
+    if m_max is not None:
+        for m in _lattice(offset, float(m_max)):
+            blocks[m] = _solve_block(basis, m, shift(m))
+        if sum(len(w) for w, _ in blocks.values()) < k:
+            raise AxisymError(f"|m| ≤ {m_max} gives fewer than k = {k} levels")
+    else:
+        # the core |m| ≤ |s| max|ω_φ| + 1, beyond which B(m) grows monotonically outward
+        edge = abs(float(s)) * profile.omega_max
+        for m in _lattice(offset, edge + 1):
+            blocks[m] = _solve_block(basis, m, shift(m))
+        hi, lo = max(blocks), min(blocks)
+        open_hi = open_lo = True
+        while open_hi or open_lo:
+            if len(blocks) > _MAX_BLOCKS:
+                raise AxisymError("too many azimuthal blocks: k is too large")
+            for side in (1, -1):
+                if (open_hi if side > 0 else open_lo):
+                    m = (hi + 1) if side > 0 else (lo - 1)
+                    if abs(float(m)) > edge and \
+                            _BOUND_SAFETY * _lower_bound(profile, s, m) > kth():
+                        if side > 0:
+                            open_hi = False
+                        else:
+                            open_lo = False
+                        continue
+                    blocks[m] = _solve_block(basis, m, shift(m))
+                    if side > 0:
+                        hi = m
+                    else:
+                        lo = m
+    keys = sorted(blocks)
+    allw = np.concatenate([blocks[m][0] for m in keys])
+    allm = np.concatenate([np.full(len(blocks[m][0]), float(m)) for m in keys])
+    alli = np.concatenate([np.arange(len(blocks[m][0])) for m in keys])
+    order = np.argsort(allw, kind="stable")[:k]
+    scale = hbar**2 / (2 * mass)
+    tails = [float(np.max(_tail(blocks[m][1][:, alli[order][allm[order] == float(m)]])))
+             for m in keys if np.any(allm[order] == float(m))]
+    scaled = {m: (scale * w, c) for m, (w, c) in blocks.items()}
+    return AxisymSpectrum(
+        eigenvalues=scale * allw[order], m=allm[order], index=alli[order], blocks=scaled,
+        resolution=n, spin=s, spin_structure=spin_structure, hbar=hbar, mass=mass,
+        tail=max(tails), m_max=float(max(abs(min(keys)), abs(max(keys)))), _basis=basis,
+    )
