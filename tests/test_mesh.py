@@ -1,6 +1,7 @@
 """quantum.discretisations.mesh: icospheres, Levi-Civita transport, the spin structure."""
 
 import math
+import re
 from fractions import Fraction
 
 import numpy as np
@@ -97,15 +98,20 @@ def _tetra():
 def test_bad_meshes_are_refused_with_one_line():
     V, F = _tetra()
     mesh_bundle(TriangleMesh(V, F))             # the good one works
+    extra = np.vstack([V, [[0.0, 0.0, 3.0]]])
     cases = {
-        "only one face": F[:3],
-        "same orientation": np.vstack([F[:3], F[3][::-1]]),
-        "repeats a vertex": np.vstack([F, [[0, 0, 1]]]),
-        "does not exist": np.vstack([F[:3], [[1, 3, 7]]]),
+        "face 4 repeats vertex 0": (V, np.vstack([F, [[0, 0, 1]]])),
+        "face 3 refers to vertex 7, but the mesh has only 4 vertices":
+            (V, np.vstack([F[:3], [[1, 3, 7]]])),
+        "faces 0 and 3 both traverse edge (1, 2) in the same direction": (V, np.vstack([F[:3], F[3][::-1]])),
+        "is shared by 3 faces": (extra, np.vstack([F, [[0, 1, 4]]])),
+        "faces 0 and 4 are duplicates": (V, np.vstack([F, [F[0][[1, 2, 0]]]])),
+        "every vertex lies on the boundary": (V[:3], F[:1]),
+        "vertex 4 belongs to no face": (extra, F),
     }
-    for message, faces in cases.items():
-        with pytest.raises(MeshError, match=message) as info:
-            mesh_bundle(TriangleMesh(V, faces))
+    for message, (verts, faces) in cases.items():
+        with pytest.raises(MeshError, match=re.escape(message)) as info:
+            mesh_bundle(TriangleMesh(verts, faces))
         assert "\n" not in str(info.value)
     with pytest.raises(MeshError, match="degenerate"):
         Vd = V.copy()
@@ -113,3 +119,9 @@ def test_bad_meshes_are_refused_with_one_line():
         mesh_bundle(TriangleMesh(Vd, F))
     with pytest.raises(MeshError, match="not connected"):
         mesh_bundle(TriangleMesh(np.vstack([V, V + 5]), np.vstack([F, F + 4])))
+    # two tetrahedra sharing one vertex: a bow-tie, non-manifold at that vertex
+    V2 = np.vstack([V, V[1:] + [0.0, 0.0, 5.0]])
+    V2[4:] = 2 * V2[0] - V2[4:]
+    F2 = np.vstack([F, np.where(F == 0, 0, F + 3)])
+    with pytest.raises(MeshError, match="vertex 0 is non-manifold"):
+        mesh_bundle(TriangleMesh(V2, F2))

@@ -33,7 +33,7 @@ from classical.errors import CurvedspinError
 from ..bundle import DiscreteBundle
 
 __all__ = ["TriangleMesh", "MeshError", "icosphere", "mesh_bundle", "face_holonomy",
-           "check_spin_structure"]
+           "total_holonomy", "check_spin_structure"]
 
 
 class MeshError(CurvedspinError):
@@ -42,9 +42,11 @@ class MeshError(CurvedspinError):
 
 @dataclass(frozen=True, eq=False)
 class TriangleMesh:
-    """A closed, oriented, manifold triangle mesh: vertices (V, 3) and faces (F, 3).
+    """An oriented manifold triangle mesh, closed or with boundary: vertices (V, 3), faces (F, 3).
 
-    Halfedge h = 3f + c runs from ``faces[f, c]`` to ``faces[f, (c+1) % 3]``.
+    Halfedge h = 3f + c runs from ``faces[f, c]`` to ``faces[f, (c+1) % 3]``. Construction
+    checks the index ranges only; :meth:`validate` (called by :func:`mesh_bundle`) checks the
+    rest and names the first problem it finds.
     """
 
     vertices: np.ndarray
@@ -52,11 +54,21 @@ class TriangleMesh:
 
     def __post_init__(self) -> None:
         v = np.asarray(self.vertices, dtype=float)
-        f = np.asarray(self.faces, dtype=np.int64)
+        f = np.asarray(self.faces)
         if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3:
             raise MeshError("a mesh needs vertices of shape (V, 3) and triangles (F, 3)")
-        if f.size and (f.min() < 0 or f.max() >= len(v)):
-            raise MeshError("a face refers to a vertex that does not exist")
+        if len(f) == 0:
+            raise MeshError("the mesh has no faces")
+        if not np.all(np.isfinite(v)):
+            i = int(np.flatnonzero(~np.isfinite(v).all(axis=1))[0])
+            raise MeshError(f"vertex {i} has a non-finite coordinate")
+        if not np.issubdtype(f.dtype, np.integer):
+            raise MeshError("face indices must be integers")
+        f = f.astype(np.int64)
+        if f.min() < 0 or f.max() >= len(v):
+            bad = int(np.flatnonzero((f < 0).any(axis=1) | (f >= len(v)).any(axis=1))[0])
+            raise MeshError(f"face {bad} refers to vertex {int(f[bad].max())}, but the mesh "
+                            f"has only {len(v)} vertices")
         object.__setattr__(self, "vertices", v)
         object.__setattr__(self, "faces", f)
 
@@ -74,29 +86,45 @@ class TriangleMesh:
 
     @cached_property
     def twin(self) -> np.ndarray:
-        """The opposite halfedge of every halfedge (closed, oriented manifold required)."""
+        """The opposite halfedge of every halfedge, −1 on the boundary."""
         n = self.n_vertices
         tail, head = self.tails, self.heads
-        if np.any(tail == head):
-            f = int(np.flatnonzero(tail == head)[0] // 3)
-            raise MeshError(f"face {f} repeats a vertex")
+        rep = np.flatnonzero(tail == head)
+        if rep.size:
+            f = int(rep[0] // 3)
+            raise MeshError(f"face {f} repeats vertex {int(tail[rep[0]])}")
+        lo, hi = np.minimum(tail, head), np.maximum(tail, head)
+        undirected = lo * n + hi
+        uniq, inv, count = np.unique(undirected, return_inverse=True, return_counts=True)
+        if np.any(count > 2):
+            e = int(np.flatnonzero(count > 2)[0])
+            raise MeshError(f"edge ({int(uniq[e] // n)}, {int(uniq[e] % n)}) is shared by "
+                            f"{int(count[e])} faces (not a manifold)")
         key = tail * n + head
         order = np.argsort(key, kind="stable")
         sk = key[order]
         dup = np.flatnonzero(sk[1:] == sk[:-1])
         if dup.size:
-            h = order[dup[0]]
-            raise MeshError(f"edge ({tail[h]}, {head[h]}) is shared by faces with the same "
-                            "orientation or by more than 2 faces (not an oriented manifold)")
+            h1, h2 = order[dup[0]], order[dup[0] + 1]
+            raise MeshError(f"faces {h1 // 3} and {h2 // 3} both traverse edge "
+                            f"({tail[h1]}, {head[h1]}) in the same direction: the mesh is "
+                            "not consistently oriented")
         rev = head * n + tail
-        pos = np.searchsorted(sk, rev)
-        pos = np.minimum(pos, len(sk) - 1)
-        found = sk[pos] == rev
-        if not np.all(found):
-            h = int(np.flatnonzero(~found)[0])
-            raise MeshError(f"edge ({tail[h]}, {head[h]}) has only one face: the mesh has a "
-                            "boundary (not supported by this solver yet)")
-        return order[pos]
+        pos = np.minimum(np.searchsorted(sk, rev), len(sk) - 1)
+        return np.where(sk[pos] == rev, order[pos], -1)
+
+    @cached_property
+    def boundary_vertices(self) -> np.ndarray:
+        """Mask of the vertices on the boundary (ψ = 0 there: Dirichlet)."""
+        mask = np.zeros(self.n_vertices, dtype=bool)
+        b = self.twin < 0
+        mask[self.tails[b]] = True
+        mask[self.heads[b]] = True
+        return mask
+
+    @property
+    def is_closed(self) -> bool:
+        return not np.any(self.twin < 0)
 
     @cached_property
     def corner_angles(self) -> np.ndarray:
@@ -115,9 +143,53 @@ class TriangleMesh:
                                              V[F[:, 2]] - V[F[:, 0]]), axis=1)
 
     @property
+    def n_edges(self) -> int:
+        return int(np.count_nonzero((self.twin < 0) | (self.tails < self.heads)))
+
+    @property
     def euler_characteristic(self) -> int:
-        n_edges = len(self.tails) // 2
-        return self.n_vertices - n_edges + len(self.faces)
+        return self.n_vertices - self.n_edges + len(self.faces)
+
+    def validate(self) -> None:
+        """Raise MeshError naming the first problem: repeated, duplicate or degenerate faces,
+        non-manifold edges or vertices, inconsistent orientation, unused vertices, several
+        connected pieces."""
+        F = self.faces
+        rep = np.flatnonzero((F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0]))
+        if rep.size:
+            f = int(rep[0])
+            raise MeshError(f"face {f} repeats vertex {int(np.bincount(F[f]).argmax())}")
+        srt = np.sort(self.faces, axis=1)
+        _, first, count = np.unique(srt, axis=0, return_index=True, return_counts=True)
+        if np.any(count > 1):
+            dup = srt[first[np.flatnonzero(count > 1)[0]]]
+            same = np.flatnonzero((srt == dup).all(axis=1))
+            raise MeshError(f"faces {same[0]} and {same[1]} are duplicates (same vertices)")
+        self.twin  # noqa: B018 — non-manifold edges, orientation
+        area = self.face_areas
+        scale = np.max(area)
+        if not scale > 0 or np.any(area <= 1e-14 * scale):
+            f = int(np.argmin(area))
+            raise MeshError(f"face {f} is degenerate (zero area)")
+        used = np.bincount(self.tails, minlength=self.n_vertices)
+        if np.any(used == 0):
+            raise MeshError(f"vertex {int(np.flatnonzero(used == 0)[0])} belongs to no face")
+        # vertex manifoldness: the faces round each vertex form one fan
+        nfans = _fans_per_vertex(self)
+        if np.any(nfans > 1):
+            v = int(np.flatnonzero(nfans > 1)[0])
+            raise MeshError(f"vertex {v} is non-manifold (its faces form {int(nfans[v])} "
+                            "separate fans)")
+        # connectedness, through the dual graph
+        import scipy.sparse as sps
+        from scipy.sparse.csgraph import connected_components
+
+        h = np.flatnonzero(self.twin >= 0)
+        nf = len(self.faces)
+        adj = sps.coo_matrix((np.ones(len(h)), (h // 3, self.twin[h] // 3)), shape=(nf, nf))
+        ncomp, _ = connected_components(adj, directed=False)
+        if ncomp > 1:
+            raise MeshError(f"the mesh is not connected ({ncomp} separate pieces)")
 
     def rotated(self, rotation: np.ndarray) -> TriangleMesh:
         """The mesh moved by a rotation matrix (an isometry of R³)."""
@@ -153,8 +225,30 @@ def icosphere(level: int, radius: float = 1.0) -> TriangleMesh:
     return TriangleMesh(radius * V, F)
 
 
+def _fans_per_vertex(mesh: TriangleMesh) -> np.ndarray:
+    """Number of separate fans of faces round each vertex (1 on a manifold)."""
+    tail, twin = mesh.tails, mesh.twin
+    nv = mesh.n_vertices
+    h = np.arange(len(tail))
+    prev = 3 * (h // 3) + (h % 3 + 2) % 3
+    nxt = twin[prev]                                 # −1 where the fan meets the boundary
+    # connect each outgoing halfedge to the next one round its tail; components = fans
+    import scipy.sparse as sps
+    from scipy.sparse.csgraph import connected_components
+
+    ok = nxt >= 0
+    adj = sps.coo_matrix((np.ones(ok.sum()), (h[ok], nxt[ok])), shape=(len(h), len(h)))
+    _, label = connected_components(adj, directed=False)
+    pairs = np.unique(np.stack([tail, label], axis=1), axis=0)
+    return np.bincount(pairs[:, 0], minlength=nv)
+
+
 def _vertex_angles(mesh: TriangleMesh) -> tuple[np.ndarray, np.ndarray]:
-    """φ[h] for every halfedge (angle of h in its tail's frame) and the angle sums Θ_v."""
+    """φ[h] for every halfedge (angle of h in its tail's frame) and the angle sums Θ_v.
+
+    Boundary vertices get φ = 0 on all their halfedges: ψ vanishes there (Dirichlet), so
+    their frames never enter the operator.
+    """
     alpha = mesh.corner_angles
     tail = mesh.tails
     nv = mesh.n_vertices
@@ -162,8 +256,7 @@ def _vertex_angles(mesh: TriangleMesh) -> tuple[np.ndarray, np.ndarray]:
     valence = np.bincount(tail, minlength=nv)
     if np.any(valence == 0):
         raise MeshError(f"vertex {int(np.flatnonzero(valence == 0)[0])} belongs to no face")
-    if np.any(theta <= 0):
-        raise MeshError("a vertex has zero angle sum (degenerate faces)")
+    boundary = mesh.boundary_vertices
     scale = 2 * math.pi / theta
     # next outgoing halfedge counter-clockwise round the tail: across the previous halfedge
     h = np.arange(len(tail))
@@ -171,46 +264,58 @@ def _vertex_angles(mesh: TriangleMesh) -> tuple[np.ndarray, np.ndarray]:
     nxt = mesh.twin[prev]
     ref = np.full(nv, -1)
     ref[tail[::-1]] = h[::-1]                        # the first halfedge out of each vertex
-    phi = np.full(len(tail), np.nan)
+    phi = np.zeros(len(tail))
+    inner = ~boundary
     cur, acc = ref.copy(), np.zeros(nv)
+    seen = np.zeros(len(tail), dtype=bool)
     for step in range(int(valence.max())):
-        active = step < valence
+        active = inner & (step < valence)
         phi[cur[active]] = acc[active]
+        seen[cur[active]] = True
         acc[active] += alpha[cur[active]] * scale[active]
         cur[active] = nxt[cur[active]]
-    if np.any(np.isnan(phi)) or np.any(cur != ref):
+    if np.any(~seen[inner[tail]]) or np.any(cur[inner] != ref[inner]):
         raise MeshError("the faces round a vertex do not form a single fan "
                         "(non-manifold vertex)")
     return phi, theta
 
 
 def _lift_spin_structure(mesh: TriangleMesh, rho_he: np.ndarray, K_f: np.ndarray,
-                         edge_of_he: np.ndarray, sign_he: np.ndarray, rho_e: np.ndarray
-                         ) -> tuple[np.ndarray, bool]:
-    """Add 2π multiples to the edge angles so that face holonomies equal K_f exactly
-    (all faces but the root, which takes the remainder −2πχ); returns the lifted angles and
-    whether the lift is a spin structure (the remainder an even multiple of 2π)."""
+                         constrained: np.ndarray, edge_of_he: np.ndarray,
+                         sign_he: np.ndarray, rho_e: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Add 2π multiples to the edge angles so that the holonomy of every constrained face
+    (all three vertices interior) is exactly K_f.
+
+    A breadth-first spanning tree of the dual graph is grown from the unconstrained faces
+    (which absorb any remainder: their holonomy never enters the operator) or, on a closed
+    mesh, from face 0, which keeps the remainder −2πχ. Returns the lifted angles and whether
+    they are a spin structure (that remainder an even multiple of 2π: always, for a closed
+    orientable surface).
+    """
     nf = len(mesh.faces)
     hol = rho_he.reshape(nf, 3).sum(axis=1)
     dev = np.rint((hol - K_f) / (2 * math.pi)).astype(np.int64)
-    if np.max(np.abs(hol - K_f - 2 * math.pi * dev)) > 1e-6:
+    dev[~constrained] = 0
+    if np.max(np.abs((hol - K_f - 2 * math.pi * dev)[constrained]), initial=0) > 1e-6:
         raise MeshError("face holonomies do not match the angle defects (inconsistent mesh)")
     twin = mesh.twin
     depth = np.full(nf, -1)
     parent_he = np.full(nf, -1)
-    depth[0] = 0
-    frontier, levels = np.array([0]), [np.array([0])]
+    roots = np.flatnonzero(~constrained) if np.any(~constrained) else np.array([0])
+    depth[roots] = 0
+    frontier, levels = roots, [roots]
     while frontier.size:
         hs = (3 * frontier[:, None] + np.arange(3)).reshape(-1)
+        hs = hs[twin[hs] >= 0]
         nb = twin[hs] // 3
-        new = depth[nb] == -1
+        new = (depth[nb] == -1) & constrained[nb]
         faces_new, first = np.unique(nb[new], return_index=True)
         depth[faces_new] = len(levels)
         parent_he[faces_new] = twin[hs[new][first]]  # the child's halfedge facing the parent
         frontier = faces_new
         if faces_new.size:
             levels.append(faces_new)
-    if np.any(depth < 0):
+    if np.any(depth[constrained] < 0):
         raise MeshError("the mesh is not connected")
     lifted = rho_e.copy()
     for faces in reversed(levels[1:]):
@@ -219,59 +324,70 @@ def _lift_spin_structure(mesh: TriangleMesh, rho_he: np.ndarray, K_f: np.ndarray
         np.add.at(lifted, edge_of_he[he], 2 * math.pi * t)
         np.add.at(dev, twin[he] // 3, dev[faces])
         dev[faces] = 0
-    # the root keeps Σ dev = −χ: a spin structure exists iff it is even
-    return lifted, bool(dev[0] % 2 == 0)
+    # what is left sits on the roots: on a closed mesh Σ dev = −χ, a spin structure iff even
+    return lifted, bool(np.all(dev[roots][constrained[roots]] % 2 == 0))
 
 
 def mesh_bundle(mesh: TriangleMesh) -> DiscreteBundle:
-    """The cotan / Levi-Civita bundle of a closed oriented triangle mesh."""
+    """The cotan / Levi-Civita bundle of an oriented triangle mesh (validated first).
+
+    Boundary vertices are Dirichlet nodes (ψ = 0): the particle is confined to the surface.
+    """
+    mesh.validate()
     tail, head, twin = mesh.tails, mesh.heads, mesh.twin
     alpha = mesh.corner_angles
-    if np.any(mesh.face_areas <= 1e-14 * np.max(mesh.face_areas)):
-        f = int(np.argmin(mesh.face_areas))
-        raise MeshError(f"face {f} is degenerate (zero area)")
     phi, theta = _vertex_angles(mesh)
+    boundary = mesh.boundary_vertices
+    if boundary.all():
+        raise MeshError("every vertex lies on the boundary: no interior unknowns")
 
     h = np.arange(len(tail))
-    primary = tail < head                            # one halfedge per edge
+    primary = (tail < head) | (twin < 0)             # one halfedge per edge
     hp = h[primary]
     edges = np.stack([tail[hp], head[hp]], axis=1)
     edge_of_he = np.empty(len(tail), dtype=np.int64)
     edge_of_he[hp] = np.arange(len(hp))
-    edge_of_he[twin[hp]] = np.arange(len(hp))
+    paired = twin[hp] >= 0
+    edge_of_he[twin[hp][paired]] = np.arange(len(hp))[paired]
 
-    # cotan weights: ½(cot α + cot β) of the two corners opposite the edge
+    # cotan weights: ½(cot α + cot β) of the corners opposite the edge (one on the boundary)
     opp = 3 * (h // 3) + (h % 3 + 2) % 3
     cot = 1.0 / np.tan(alpha[opp])
-    weights = 0.5 * (cot[hp] + cot[twin[hp]])
+    weights = 0.5 * cot[hp]
+    weights[paired] += 0.5 * cot[twin[hp][paired]]
 
     # ρ_ij, transport j → i, for edge (i, j) = (tail, head) of the primary halfedge
-    rho = phi[hp] - phi[twin[hp]] + math.pi
+    phi_back = np.where(paired, phi[np.where(paired, twin[hp], 0)], 0.0)
+    rho = phi[hp] - phi_back + math.pi
     rho = (rho + math.pi) % (2 * math.pi) - math.pi
     # halfedge tail → head contributes the transport tail → head: ρ_{head,tail}
     sign_he = np.where(primary, -1.0, 1.0)
     K_f = (alpha * (2 * math.pi / theta[tail])).reshape(-1, 3).sum(axis=1) - math.pi
+    constrained = ~boundary[mesh.faces].any(axis=1)
     rho_he = sign_he * rho[edge_of_he]
-    lifted, spinor_ok = _lift_spin_structure(mesh, rho_he, K_f, edge_of_he, sign_he, rho)
-
+    lifted, spinor_ok = _lift_spin_structure(mesh, rho_he, K_f, constrained, edge_of_he,
+                                             sign_he, rho)
     if spinor_ok:
-        _check_face_holonomies(lifted[edge_of_he] * sign_he, K_f, mesh.euler_characteristic)
+        _check_face_holonomies(lifted[edge_of_he] * sign_he, K_f, constrained,
+                               mesh.euler_characteristic)
     mass = np.bincount(mesh.faces.reshape(-1), weights=np.repeat(mesh.face_areas / 3, 3),
                        minlength=mesh.n_vertices)
     return DiscreteBundle(
         xyz=mesh.vertices, mass=mass, edges=edges, weights=weights, angles=lifted,
-        spinor_ok=spinor_ok,
+        dirichlet=boundary if boundary.any() else None, spinor_ok=spinor_ok,
         info={"method": "mesh", "faces": mesh.faces, "face_curvature": K_f,
-              "halfedge_edge": edge_of_he, "halfedge_sign": sign_he,
-              "euler_characteristic": mesh.euler_characteristic},
+              "constrained_faces": constrained, "halfedge_edge": edge_of_he,
+              "halfedge_sign": sign_he, "euler_characteristic": mesh.euler_characteristic,
+              "closed": mesh.is_closed},
     )
 
 
-def _check_face_holonomies(rho_he: np.ndarray, K_f: np.ndarray, chi: int,
-                           tol: float = 1e-9) -> None:
-    """e^{is·hol_f} = e^{isK_f} for every face at s = 1/2 (hence for every half-integer s)."""
+def _check_face_holonomies(rho_he: np.ndarray, K_f: np.ndarray, constrained: np.ndarray,
+                           chi: int, tol: float = 1e-9) -> None:
+    """e^{is·hol_f} = e^{isK_f} on every constrained face at s = 1/2 (hence for every
+    half-integer s)."""
     hol = rho_he.reshape(-1, 3).sum(axis=1)
-    bad = np.abs(np.exp(0.5j * hol) - np.exp(0.5j * K_f)) > tol
+    bad = (np.abs(np.exp(0.5j * hol) - np.exp(0.5j * K_f)) > tol) & constrained
     if np.any(bad):
         f = int(np.flatnonzero(bad)[0])
         raise MeshError(f"no spin structure: the holonomy of face {f} is {hol[f]:.6g}, "
@@ -283,6 +399,7 @@ def check_spin_structure(bundle: DiscreteBundle, tol: float = 1e-9) -> None:
     for half-integer s (i.e. the lifted angles are a spin structure)."""
     e, s = bundle.info["halfedge_edge"], bundle.info["halfedge_sign"]
     _check_face_holonomies(s * bundle.angles[e], bundle.info["face_curvature"],
+                           bundle.info["constrained_faces"],
                            bundle.info["euler_characteristic"], tol)
 
 
@@ -290,3 +407,10 @@ def face_holonomy(bundle: DiscreteBundle) -> np.ndarray:
     """Σ of the lifted transport angles round each face of a mesh bundle (counter-clockwise)."""
     e, s = bundle.info["halfedge_edge"], bundle.info["halfedge_sign"]
     return (s * bundle.angles[e]).reshape(-1, 3).sum(axis=1)
+
+
+def total_holonomy(bundle: DiscreteBundle) -> float:
+    """Σ_f of the face holonomies taken in (−π, π]: 2πχ on a closed mesh (Gauss–Bonnet for
+    the discrete connection) when no face carries curvature beyond ±π."""
+    hol = face_holonomy(bundle)
+    return float(np.sum((hol + math.pi) % (2 * math.pi) - math.pi))
