@@ -36,18 +36,22 @@ class GeometryError(CurvedspinError):
     """A manifold definition that cannot be used (degenerate metric, bad domain, ...)."""
 
 
+_SIMPLIFY_OPS = 40
+
+
 def _simplify(expr: sp.Expr) -> sp.Expr:
     """Cheap-first simplification: full ``simplify`` only on small expressions.
 
-    Large expressions (user height fields, say) are only cancelled: their numeric
-    evaluators are just as accurate unsimplified, and ``simplify`` can take minutes.
+    Larger ones (user profiles and height fields) are left as they are: their numeric
+    evaluators (lambdified with common-subexpression elimination) are just as accurate, and
+    ``simplify`` on them takes tens of seconds to minutes.
     """
     expr = sp.sympify(expr)
     if expr.is_number or expr.is_Symbol:
         return expr
-    if sp.count_ops(expr) <= 150:
+    if sp.count_ops(expr) <= _SIMPLIFY_OPS:
         return sp.simplify(expr)
-    return sp.cancel(expr)
+    return expr
 
 
 class Manifold:

@@ -132,7 +132,7 @@ def assemble(bundle: DiscreteBundle, spin: Fraction | float, *, hbar: float = 1.
     H = (hbar**2 / (2 * mass)) * L
     if potential is not None:
         H = H + sps.diags(bundle.mass * np.asarray(potential, dtype=float))
-    M = sps.diags(bundle.mass.astype(complex))
+    M = sps.diags(bundle.mass.astype(complex)).tocsr()
     if bundle.dirichlet is not None and bundle.dirichlet.any():
         keep = np.flatnonzero(~bundle.dirichlet)
         H, M = H[keep][:, keep], M[keep][:, keep]

@@ -33,11 +33,10 @@ def plot_spectrum(result, path: str | Path) -> None:
     ax.set_title(f"{result.surface}, s = {result.spin}")
     ax.legend()
     ax3 = fig.add_subplot(1, 2, 2, projection="3d")
-    d = result.bundle.dirichlet
-    xyz = result.bundle.xyz if d is None else result.bundle.xyz[~d]
+    xyz = result.xyz
     density = np.abs(result.eigenvectors[:, 0]) ** 2
-    faces = result.bundle.info.get("faces")
-    if faces is not None and d is None:
+    faces = result.faces
+    if faces is not None:
         tri = ax3.plot_trisurf(xyz[:, 0], xyz[:, 1], xyz[:, 2], triangles=faces,
                                cmap="viridis", linewidth=0, antialiased=False)
         tri.set_array(density[faces].mean(axis=1))

@@ -8,10 +8,12 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 
@@ -20,38 +22,49 @@ from classical.geometry import Manifold
 from classical.surfaces import make_surface, resolve_params
 
 from .bundle import DiscreteBundle, assemble
-from .discretisations import DEFAULT_RESOLUTION, METHODS, check_fits, discretise
+from .discretisations import METHODS, check_fits, default_resolution, discretise
 from .exact import sphere_eigenvalues
 from .spectrum import Multiplet, group_multiplets, lowest_eigenpairs
 from .spin import parse_spin
 
-__all__ = ["SpectrumResult", "solve_spectrum", "resolve_method"]
+__all__ = ["SpectrumResult", "solve_spectrum", "resolve_method", "GROUP_RTOL"]
+
+# multiplet tolerance per method: above the O(h²) splitting a grid or mesh leaves in a
+# degenerate level at the default resolutions (≲ 1e-3), at rounding level for axisym (whose
+# exact degeneracies hold to 1e-14, and whose distinct levels can be 0.75% apart on a torus)
+GROUP_RTOL = {"grid": 2e-3, "mesh": 2e-3, "axisym": 1e-8}
+_SAMPLE_GRID = (48, 96)     # (t, φ) nodes on which axisym eigenfunctions are returned
 
 
 @dataclass
 class SpectrumResult:
-    """Eigenvalues E_n of Hψ = E Mψ (sorted), eigenvectors, multiplets and the exact levels.
+    """Eigenvalues E_n of Hψ = E Mψ (sorted), eigenvectors on nodes, multiplets, exact levels.
 
-    ``eigenvectors[:, n]`` holds ψ_n on the nodes ``xyz`` (M-orthonormal: ψ*Mψ = 1).
-    ``exact`` and ``exact_l`` are None where no exact spectrum is known.
+    ``eigenvectors[:, n]`` holds ψ_n at the nodes ``xyz``; ``weights`` are the node areas,
+    so Σ weights·|ψ_n|² = 1 (grid and mesh: exactly, M-orthonormal; axisym: the continuum
+    eigenfunction sampled on a (t, φ) grid, to quadrature accuracy). ``exact`` and
+    ``exact_l`` are None where no exact spectrum is known. ``info`` carries method extras:
+    the azimuthal numbers ``m`` (axisym), ``euler_characteristic`` and ``total_holonomy``
+    (mesh), ``spin_structure``.
     """
 
     surface: str
-    params: dict[str, float]
+    params: dict[str, float | str]
     spin: Fraction
     method: str
-    resolution: int
+    resolution: int | None
+    dof: int
     eigenvalues: np.ndarray
     eigenvectors: np.ndarray
+    xyz: np.ndarray
+    weights: np.ndarray
     multiplets: list[Multiplet]
-    bundle: DiscreteBundle
+    bundle: DiscreteBundle | None = None
+    faces: np.ndarray | None = None
     exact: np.ndarray | None = None
     exact_l: np.ndarray | None = None
     timings: dict[str, float] = field(default_factory=dict)
-
-    @property
-    def dof(self) -> int:
-        return self.eigenvectors.shape[0]
+    info: dict = field(default_factory=dict)
 
     @property
     def relative_error(self) -> np.ndarray | None:
@@ -63,55 +76,132 @@ class SpectrumResult:
         return np.abs(self.eigenvalues - self.exact) / np.maximum(np.abs(self.exact), scale)
 
 
-def resolve_method(method: str, manifold: Manifold) -> str:
-    """``auto`` picks grid on charts it handles (orthogonal, periodic second coordinate),
-    otherwise mesh."""
-    if method == "auto":
-        return "grid" if manifold.domain is not None and manifold.periodic[1] else "mesh"
-    if method not in METHODS:
+def resolve_method(method: str, manifold: Manifold | None) -> str:
+    """``auto``: axisym on surfaces of revolution, otherwise mesh (always mesh for files)."""
+    from .discretisations.axisym import is_axisymmetric
+
+    if method not in ("auto", *METHODS):
         raise CurvedspinError(f"unknown method {method!r} (known: auto, {', '.join(METHODS)})")
+    if manifold is None:
+        if method not in ("auto", "mesh"):
+            raise CurvedspinError(f"a mesh file is solved by the mesh method, not {method}")
+        return "mesh"
+    if method == "auto":
+        return "axisym" if is_axisymmetric(manifold) else "mesh"
     return method
+
+
+def _check_positive_int(name: str, value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise CurvedspinError(f"{name} must be a positive integer, got {value}")
+    return int(value)
 
 
 def solve_spectrum(surface: str | Manifold = "sphere", *,
                    params: Mapping[str, str | float] | None = None,
                    spin: str | float | Fraction = 1, method: str = "auto",
                    resolution: int | None = None, k: int = 20, hbar: float = 1.0,
-                   mass: float = 1.0, group_rtol: float = 1e-2) -> SpectrumResult:
-    """The k lowest levels of Ĥ = (ħ²/2m) D*D for spin weight s on a catalogue surface.
+                   mass: float = 1.0, spin_structure: str | None = None,
+                   mesh: str | Path | None = None,
+                   group_rtol: float | None = None) -> SpectrumResult:
+    """The k lowest levels of Ĥ = (ħ²/2m) D*D for spin weight s.
 
-    ``surface`` is a catalogue name (parameters in ``params``) or a Manifold.
+    ``surface`` is a catalogue name (parameters in ``params``) or a Manifold; ``mesh`` a
+    triangle mesh file instead (OBJ, OFF, PLY, STL). ``spin_structure`` ("pp", "pa", "ap",
+    "aa") chooses the spinor periodicity round the two coordinate loops of a torus-like
+    surface (default "pp"); surfaces with poles have only one.
     """
     s = parse_spin(spin)
-    if isinstance(k, bool) or int(k) != k or k < 1:
-        raise CurvedspinError(f"k must be a positive integer, got {k}")
-    if not (hbar > 0 and mass > 0 and np.isfinite(hbar) and np.isfinite(mass)):
+    k = _check_positive_int("k", k)
+    if resolution is not None:
+        resolution = _check_positive_int("resolution", resolution)
+    if not (math.isfinite(hbar) and math.isfinite(mass) and hbar > 0 and mass > 0):
         raise CurvedspinError("hbar and mass must be positive numbers")
     t0 = time.perf_counter()
-    if isinstance(surface, Manifold):
+    if mesh is not None:
+        manifold, name, values = None, Path(mesh).name, {}
+    elif isinstance(surface, Manifold):
         manifold, name, values = surface, surface.name, dict(surface.params)
     else:
         values = resolve_params(surface, params)
         manifold, name = make_surface(surface, values), surface
     meth = resolve_method(method, manifold)
-    res = DEFAULT_RESOLUTION[meth] if resolution is None else resolution
-    if isinstance(res, bool) or int(res) != res or res < 1:
-        raise CurvedspinError(f"resolution must be a positive integer, got {res}")
-    check_fits(meth, int(res), int(k))
-    bundle = discretise(manifold, meth, int(res))
+    if meth == "axisym":
+        res = _solve_axisym(manifold, s, k, resolution, hbar, mass, spin_structure, t0)
+    else:
+        res = _solve_bundle(manifold, mesh, meth, s, k, resolution, hbar, mass,
+                            spin_structure, t0)
+    res.surface, res.params = name, values
+    rtol = GROUP_RTOL[meth] if group_rtol is None else group_rtol
+    res.multiplets = group_multiplets(res.eigenvalues, rtol)
+    if name == "sphere" and mesh is None:
+        res.exact, res.exact_l = sphere_eigenvalues(s, k, radius=values["radius"],
+                                                    hbar=hbar, mass=mass)
+    return res
+
+
+def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: str,
+                  s: Fraction, k: int, resolution: int | None, hbar: float, mass: float,
+                  spin_structure: str | None, t0: float) -> SpectrumResult:
+    from .discretisations.mesh import mesh_bundle, total_holonomy
+
+    info: dict = {}
+    if mesh is not None:
+        from .discretisations.meshfiles import read_mesh
+
+        if resolution is not None:
+            raise CurvedspinError("--resolution does not apply to a mesh file")
+        if spin_structure not in (None, "pp"):
+            raise CurvedspinError("--spin-structure applies to catalogue surfaces; a mesh "
+                                  "file gets the spin structure of its dual spanning tree")
+        bundle = mesh_bundle(read_mesh(mesh))
+        res = None
+    else:
+        res = default_resolution(manifold, method) if resolution is None else resolution
+        check_fits(manifold, method, res, k)
+        bundle = discretise(manifold, method, res, spin_structure)
+    if method == "mesh":
+        info["euler_characteristic"] = bundle.info["euler_characteristic"]
+        info["total_holonomy"] = total_holonomy(bundle)
+        info["closed"] = bundle.info["closed"]
+    info["spin_structure"] = bundle.info.get("spin_structure", spin_structure or "pp")
     H, M = assemble(bundle, s, hbar=hbar, mass=mass)
     if k > H.shape[0]:
         raise CurvedspinError(f"k = {k} exceeds the {H.shape[0]} unknowns of this resolution")
     t1 = time.perf_counter()
-    w, v = lowest_eigenpairs(H, M, int(k))
+    w, v = lowest_eigenpairs(H, M, k)
     t2 = time.perf_counter()
-    exact = exact_l = None
-    if name == "sphere":
-        exact, exact_l = sphere_eigenvalues(s, int(k), radius=values["radius"],
-                                            hbar=hbar, mass=mass)
+    free = slice(None) if bundle.dirichlet is None else ~bundle.dirichlet
     return SpectrumResult(
-        surface=name, params=values, spin=s, method=meth, resolution=int(res),
-        eigenvalues=w, eigenvectors=v, multiplets=group_multiplets(w, group_rtol),
-        bundle=bundle, exact=exact, exact_l=exact_l,
+        surface="", params={}, spin=s, method=method, resolution=res, dof=H.shape[0],
+        eigenvalues=w, eigenvectors=v, xyz=bundle.xyz[free], weights=bundle.mass[free],
+        multiplets=[], bundle=bundle,
+        faces=bundle.info.get("faces") if bundle.dirichlet is None else None,
+        timings={"assemble_s": t1 - t0, "solve_s": t2 - t1}, info=info,
+    )
+
+
+def _solve_axisym(manifold: Manifold, s: Fraction, k: int, resolution: int | None,
+                  hbar: float, mass: float, spin_structure: str | None,
+                  t0: float) -> SpectrumResult:
+    from .discretisations.axisym import axisym_spectrum
+
+    t1 = time.perf_counter()
+    ax = axisym_spectrum(manifold, s, k, hbar=hbar, mass=mass, resolution=resolution,
+                         spin_structure=spin_structure or "pp")
+    t2 = time.perf_counter()
+    # eigenfunctions on a (t, φ) grid of cell centres, with their quadrature areas
+    (a, b), (c, d) = manifold.domain
+    nt, nphi = _SAMPLE_GRID
+    tt = a + (b - a) * (np.arange(nt) + 0.5) / nt
+    pp = c + (d - c) * (np.arange(nphi) + 0.5) / nphi
+    T, P = np.meshgrid(tt, pp, indexing="ij")
+    vec = ax.evaluate(T, P)
+    area = manifold.volume_element_at(T, P).ravel() * (b - a) * (d - c) / (nt * nphi)
+    return SpectrumResult(
+        surface="", params={}, spin=s, method="axisym", resolution=ax.resolution,
+        dof=ax.resolution * len(ax.blocks), eigenvalues=ax.eigenvalues, eigenvectors=vec,
+        xyz=manifold.embed(T, P).reshape(-1, 3), weights=area, multiplets=[],
         timings={"assemble_s": t1 - t0, "solve_s": t2 - t1},
+        info={"m": ax.m, "blocks": len(ax.blocks), "spin_structure": ax.spin_structure},
     )

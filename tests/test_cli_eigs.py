@@ -10,7 +10,8 @@ import pytest
 
 from quantum.cli import main
 
-FAST = ["--resolution", "8", "--quiet"]
+MESHES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data")
+FAST = ["--method", "grid", "--resolution", "8", "--quiet"]
 
 
 def run(capsys, *argv):
@@ -20,17 +21,19 @@ def run(capsys, *argv):
 
 
 def test_json_contract(capsys):
-    code, out, err = run(capsys, "--json", "--k", "9", *FAST)
+    code, out, err = run(capsys, "--json", "--k", "9", "--quiet")
     assert code == 0 and err == ""
     obj = json.loads(out)          # exactly one JSON object on stdout
     assert set(obj) >= {"surface", "params", "spin", "method", "resolution", "dof",
                         "eigenvalues", "exact", "multiplets", "timings"}
     assert obj["surface"] == "sphere" and obj["params"] == {"radius": 1.0}
-    assert obj["spin"] == "1" and obj["method"] == "grid" and obj["resolution"] == 8
-    assert obj["dof"] == 2 * 8 * 8 and len(obj["eigenvalues"]) == 9
+    assert obj["spin"] == "1" and obj["method"] == "axisym" and len(obj["eigenvalues"]) == 9
     assert obj["exact"][:3] == [0.5, 0.5, 0.5]
     assert [m["multiplicity"] for m in obj["multiplets"]] == [3, 5, 1]
     assert set(obj["timings"]) == {"assemble_s", "solve_s"}
+    code, out, _ = run(capsys, "--json", "--k", "4", *FAST)
+    obj = json.loads(out)
+    assert obj["method"] == "grid" and obj["resolution"] == 8 and obj["dof"] == 2 * 8 * 8
 
 
 def test_eigs_subcommand_and_options(capsys):
@@ -80,8 +83,15 @@ def test_out_and_plot_files(tmp_path, capsys):
     (["--param", "radius=-1"], "radius must be a positive number"),
     (["--param", "radius=__import__('os')"], "not allowed"),
     (["--method", "mesh", "--resolution", "14"], "more than the"),
-    (["--resolution", "100000"], "more than the"),
-    (["--k", "500", "--resolution", "4"], "exceeds the 32 unknowns"),
+    (["--method", "grid", "--resolution", "100000"], "more than the"),
+    (["--method", "grid", "--k", "500", "--resolution", "4"], "exceeds the 32 unknowns"),
+    (["--surface", "graph", "--method", "grid"], "use --method mesh"),
+    (["--surface", "graph", "--method", "axisym"], "not a surface of revolution"),
+    (["--surface", "torus", "--param", "r=3"], "R > r > 0"),
+    (["--spin-structure", "ap", "--spin", "1/2"], "unique spin structure"),
+    (["--mesh", "nothere.obj"], "does not exist"),
+    (["--mesh", "x.vtk"], "unsupported mesh format"),
+    (["--mesh", "x.obj", "--surface", "torus"], "either --mesh or --surface"),
     (["--hbar", "0"], "must be positive"),
     (["--method", "fem"], "invalid choice"),
     (["--bogus"], "unrecognized arguments"),
@@ -113,13 +123,32 @@ def test_surfaces_listing(capsys):
     assert "coordinates (theta, phi)" in out
 
 
+def test_default_is_axisym_on_the_sphere(capsys):
+    code, out, _ = run(capsys, "--json", "--quiet")
+    obj = json.loads(out)
+    assert code == 0 and obj["method"] == "axisym" and len(obj["eigenvalues"]) == 20
+    assert np.max(np.abs(np.array(obj["eigenvalues"]) - obj["exact"])) < 1e-12
+    assert [m["multiplicity"] for m in obj["multiplets"]][:3] == [3, 5, 7]
+
+
+def test_mesh_file_input(capsys):
+    code, out, _ = run(capsys, "--mesh", MESHES + "/spot.obj", "--k", "3", "--json",
+                       "--quiet")
+    obj = json.loads(out)
+    assert code == 0 and obj["method"] == "mesh" and obj["dof"] == 2930
+    assert obj["euler_characteristic"] == 2
+    assert abs(obj["total_holonomy"] - 4 * np.pi) < 1e-9
+    assert obj["exact"] is None
+
+
 def test_console_script_runs_as_a_process(tmp_path):
     """The installed entry point (or the module) as a real process, output piped: no
     progress bar on stderr."""
     exe = [sys.executable, "-m", "quantum.cli"]
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
-    proc = subprocess.run([*exe, "--k", "3", "--resolution", "6"], capture_output=True,
+    proc = subprocess.run([*exe, "--k", "3", "--method", "grid", "--resolution", "6"],
+                          capture_output=True,
                           text=True, timeout=120, cwd=tmp_path, env=env)
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""

@@ -103,7 +103,8 @@ def test_bad_meshes_are_refused_with_one_line():
         "face 4 repeats vertex 0": (V, np.vstack([F, [[0, 0, 1]]])),
         "face 3 refers to vertex 7, but the mesh has only 4 vertices":
             (V, np.vstack([F[:3], [[1, 3, 7]]])),
-        "faces 0 and 3 both traverse edge (1, 2) in the same direction": (V, np.vstack([F[:3], F[3][::-1]])),
+        "faces 0 and 3 both traverse edge (1, 2) in the same direction":
+            (V, np.vstack([F[:3], F[3][::-1]])),
         "is shared by 3 faces": (extra, np.vstack([F, [[0, 1, 4]]])),
         "faces 0 and 4 are duplicates": (V, np.vstack([F, [F[0][[1, 2, 0]]]])),
         "every vertex lies on the boundary": (V[:3], F[:1]),

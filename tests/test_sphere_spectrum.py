@@ -99,8 +99,11 @@ def test_group_multiplets_tolerance():
 
 
 def test_default_run_is_accurate():
-    """The built-in default (unit sphere, s = 1, k = 20): relative errors ≤ 1e-3."""
+    """The built-in default (unit sphere, s = 1, k = 20): relative errors ≤ 1e-3 — and the
+    grid at its default resolution meets that bound too."""
     res = solve_spectrum()
-    assert res.method == "grid" and len(res.eigenvalues) == 20
-    assert np.max(res.relative_error) <= 1e-3
+    assert res.method == "axisym" and len(res.eigenvalues) == 20
+    assert np.max(res.relative_error) <= 1e-12
+    grid = solve_spectrum(method="grid")
+    assert np.max(grid.relative_error) <= 1e-3
     assert [m.multiplicity for m in res.multiplets[:3]] == [3, 5, 7]

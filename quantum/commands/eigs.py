@@ -13,6 +13,7 @@ from pathlib import Path
 
 from .common import (
     PLOT_FORMATS,
+    UsageError,
     add_surface_arguments,
     atomic_write,
     check_output,
@@ -24,13 +25,20 @@ from .common import (
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("eigs", help="the k lowest levels (the default command)")
     add_surface_arguments(p)
+    p.add_argument("--mesh", type=Path, help="a triangle mesh file (OBJ, OFF, PLY, STL) "
+                   "instead of --surface; boundary vertices are Dirichlet (psi = 0)")
     p.add_argument("--spin", default="1", help="spin weight s: integer or half-integer "
                    "(1, -2, 1/2, 0.5); default 1")
-    p.add_argument("--method", default="auto", choices=("auto", "grid", "mesh"),
-                   help="discretisation (default auto)")
+    p.add_argument("--method", default="auto", choices=("auto", "grid", "mesh", "axisym"),
+                   help="discretisation: auto = axisym on surfaces of revolution, else mesh")
     p.add_argument("--resolution", type=int, default=None,
-                   help="grid: cells across the first coordinate (default 128); "
-                   "mesh: icosphere subdivision level (default 6)")
+                   help="grid: cells across the first coordinate (default 128); mesh: "
+                   "icosphere level on sphere/spheroid (default 6), else cells across the "
+                   "first coordinate (default 96); axisym: basis functions per azimuthal "
+                   "block (default automatic)")
+    p.add_argument("--spin-structure", default=None, choices=("pp", "pa", "ap", "aa"),
+                   help="spinor periodicity round the two coordinate loops of a torus-like "
+                   "surface, in the coordinate frame (default pp); half-integer spin only")
     p.add_argument("--k", type=int, default=20, help="number of eigenpairs (default 20)")
     p.add_argument("--hbar", type=positive_float, default=1.0, help="ħ (default 1)")
     p.add_argument("--mass", type=positive_float, default=1.0, help="m (default 1)")
@@ -48,16 +56,21 @@ def run(args: argparse.Namespace) -> int:
 
     check_output(args.out, (".npz",), "--out")
     check_output(args.plot, PLOT_FORMATS, "--plot")
-    with progress(1, args.quiet, f"{args.surface}: eigenpairs") as bar:
+    if args.mesh is not None and (args.surface != "sphere" or args.param):
+        raise UsageError("give either --mesh or --surface/--param, not both")
+    label = args.mesh.name if args.mesh is not None else args.surface
+    with progress(1, args.quiet, f"{label}: eigenpairs") as bar:
         res = solve_spectrum(args.surface, params=dict(args.param), spin=args.spin,
                              method=args.method, resolution=args.resolution, k=args.k,
-                             hbar=args.hbar, mass=args.mass)
+                             hbar=args.hbar, mass=args.mass,
+                             spin_structure=args.spin_structure, mesh=args.mesh)
         bar.update()
     if args.out is not None:
-        free = slice(None) if res.bundle.dirichlet is None else ~res.bundle.dirichlet
         payload = {"eigenvalues": res.eigenvalues, "eigenvectors": res.eigenvectors,
-                   "xyz": res.bundle.xyz[free], "spin": float(res.spin),
+                   "xyz": res.xyz, "mass": res.weights, "spin": float(res.spin),
                    "exact": res.exact if res.exact is not None else np.array([])}
+        if "m" in res.info:
+            payload["m"] = res.info["m"]
 
         def write_npz(tmp: Path) -> None:
             with open(tmp, "wb") as fh:
@@ -85,6 +98,10 @@ def summary(res) -> dict:
         "multiplets": [{"energy": m.energy, "multiplicity": m.multiplicity}
                        for m in res.multiplets],
         "timings": {k: round(v, 6) for k, v in res.timings.items()},
+        "spin_structure": res.info.get("spin_structure"),
+        **{key: res.info[key] for key in ("euler_characteristic", "total_holonomy")
+           if key in res.info},
+        **({"m": [float(x) for x in res.info["m"]]} if "m" in res.info else {}),
     }
 
 
@@ -94,6 +111,10 @@ def format_table(res) -> str:
                      for k, v in res.params.items())
     lines = [f"{res.surface} ({pars}), spin s = {res.spin}, method {res.method}, "
              f"resolution {res.resolution}"]
+    if "euler_characteristic" in res.info:
+        lines.append(f"Euler characteristic {res.info['euler_characteristic']}, total "
+                     f"holonomy {res.info['total_holonomy'] / (2 * 3.141592653589793):.10f}·2π"
+                     + ("" if res.info["closed"] else "  (boundary: Dirichlet)"))
     # the top multiplet may continue past the k-th eigenvalue: marked "+" unless the exact
     # degeneracy shows it is complete
     mult = {}

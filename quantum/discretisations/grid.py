@@ -25,7 +25,8 @@ from classical.geometry import Manifold
 
 from ..bundle import DiscreteBundle
 
-__all__ = ["grid_bundle", "GridError", "ORTHOGONALITY_TOLERANCE"]
+__all__ = ["grid_bundle", "grid_shape", "spin_structure_lifts", "GridError",
+           "SPIN_STRUCTURES", "ORTHOGONALITY_TOLERANCE"]
 
 ORTHOGONALITY_TOLERANCE = 1e-10
 _QUAD = 4  # Gauss–Legendre points per cell side: exact enough for every smooth metric here
@@ -42,40 +43,90 @@ def _gauss(a: np.ndarray, b: np.ndarray, q: int = _QUAD) -> tuple[np.ndarray, np
     return 0.5 * (b - a) * x + 0.5 * (b + a), 0.5 * (b - a) * w
 
 
+def _is_pole(m: Manifold, end: float) -> bool:
+    """√g_22 vanishes at this end of the first coordinate (the chart closes there)."""
+    (lo, hi), (lo2, hi2) = m.domain
+    u2 = np.linspace(lo2, hi2, 17)
+    g22_end = m.metric_at(np.full_like(u2, end), u2)[..., 1, 1]
+    g22_mid = m.metric_at(np.full_like(u2, 0.5 * (lo + hi)), u2)[..., 1, 1]
+    return bool(np.max(np.abs(g22_end)) <= 1e-12 * np.max(np.abs(g22_mid)))
+
+
 def _pole_winding(m: Manifold) -> int:
-    """k with ∮ω round the pole = −2πk (0 without a pole); ω_2 is φ-independent at a pole
-    only in the limit, so the loop integral is taken numerically just inside the chart."""
+    """k with ∮ω round a pole = −2πk (0 without a pole); the loop integral is taken
+    numerically just inside the chart."""
     (lo, hi), (lo2, hi2) = m.domain
     u2, w2 = _gauss(np.array(lo2), np.array(hi2), 64)
     for end, sign in ((lo, 1.0), (hi, -1.0)):
-        g22_end = m.metric_at(np.full_like(u2, end), u2)[..., 1, 1]
-        g22_mid = m.metric_at(np.full_like(u2, 0.5 * (lo + hi)), u2)[..., 1, 1]
-        if np.max(np.abs(g22_end)) > 1e-12 * np.max(np.abs(g22_mid)):
+        if m.periodic[0] or not _is_pole(m, end):
             continue
         eps = 1e-7 * (hi - lo)
         u1 = np.full_like(u2, end + sign * eps)
         loop = np.sum(w2 * m.connection_form_at(u1, u2)[..., 0, 1, 1])
         # near a pole ∮ω → ∓2π; the orientation of the loop flips between the two ends
-        k = -sign * loop / (2 * math.pi)
-        return int(round(k))
+        return int(round(-sign * loop / (2 * math.pi)))
     return 0
 
 
-def grid_bundle(manifold: Manifold, n1: int, n2: int) -> DiscreteBundle:
+SPIN_STRUCTURES = ("pp", "pa", "ap", "aa")
+
+
+def spin_structure_lifts(manifold: Manifold, spin_structure: str | None) -> tuple[int, int]:
+    """Extra lifts (multiples of 2π) of the wrap links of the two coordinates.
+
+    The two letters give the periodicity of spinors round the u¹ and u² loops in the
+    coordinate frame: 'p' periodic, 'a' antiperiodic. A chart with a pole has a unique
+    spin structure (the frame's winding round the pole fixes the u² lift); a non-periodic u¹
+    (a boundary) has no u¹ loop. ``None`` is the default: "pp" where there is a choice.
+    """
+    m = manifold
+    has_pole = not m.periodic[0] and any(_is_pole(m, e) for e in m.domain[0])
+    if spin_structure is None:
+        spin_structure = "pp"
+    elif spin_structure not in SPIN_STRUCTURES:
+        raise GridError(f"unknown spin structure {spin_structure!r} (choose from "
+                        f"{', '.join(SPIN_STRUCTURES)})")
+    elif has_pole and spin_structure != "pp":
+        raise GridError("a surface with poles has a unique spin structure: leave "
+                        "--spin-structure at its default")
+    elif not m.periodic[0] and spin_structure[0] == "a":
+        raise GridError("the first coordinate is not periodic: its letter of the spin "
+                        "structure must be 'p'")
+    lift1 = 1 if spin_structure[0] == "a" else 0
+    lift2 = (1 if spin_structure[1] == "a" else 0) + _pole_winding(m)
+    return lift1, lift2
+
+
+def grid_shape(manifold: Manifold, n1: int) -> tuple[int, int]:
+    """(n1, n2): n2 makes the cells square where the u² circles are longest."""
+    m = manifold
+    (lo1, hi1), (lo2, hi2) = m.domain
+    u1 = np.linspace(lo1, hi1, 257)[1:-1]
+    g = m.metric_at(u1, np.full_like(u1, 0.5 * (lo2 + hi2)))
+    length1 = np.trapezoid(np.sqrt(g[..., 0, 0]), u1) * (hi1 - lo1) / (u1[-1] - u1[0])
+    length2 = np.max(np.sqrt(g[..., 1, 1])) * (hi2 - lo2)
+    return int(n1), max(3, int(round(n1 * length2 / length1)))
+
+
+def grid_bundle(manifold: Manifold, n1: int, n2: int | None = None,
+                spin_structure: str | None = None) -> DiscreteBundle:
     """The finite-volume bundle on an n1 × n2 cell grid of an orthogonal chart.
 
-    The first coordinate spans ``domain[0]`` (its ends may be poles), the second must be
-    periodic. Non-orthogonal charts are refused (use the mesh method).
+    The second coordinate must be periodic; the first is periodic (torus-like), or its ends
+    are poles (closed off, no node there) or boundaries (Dirichlet: ψ = 0 on the boundary
+    face, through a ghost node per boundary cell). Non-orthogonal charts are refused with a
+    pointer to the mesh method. ``n2`` defaults to :func:`grid_shape`.
     """
     m = manifold
     if m.dim != 2 or m.domain is None:
         raise GridError("the grid method needs a surface with a coordinate domain")
     if not m.periodic[1]:
         raise GridError("the grid method needs the second coordinate to be periodic")
-    if m.periodic[0]:
-        raise GridError("doubly periodic charts are not supported by this grid yet")
-    if n1 < 2 or n2 < 3:
+    if n2 is None:
+        n1, n2 = grid_shape(m, n1)
+    if n1 < 3 or n2 < 3:
         raise GridError(f"grid too small ({n1} x {n2} cells)")
+    lift1, lift2 = spin_structure_lifts(m, spin_structure)
     (lo1, hi1), (lo2, hi2) = m.domain
     h1, h2 = (hi1 - lo1) / n1, (hi2 - lo2) / n2
     c1 = lo1 + (np.arange(n1) + 0.5) * h1
@@ -86,7 +137,8 @@ def grid_bundle(manifold: Manifold, n1: int, n2: int) -> DiscreteBundle:
     g = m.metric_at(U1, U2)
     off = np.abs(g[..., 0, 1]) / np.sqrt(g[..., 0, 0] * g[..., 1, 1])
     if np.max(off) > ORTHOGONALITY_TOLERANCE:
-        raise GridError("the chart is not orthogonal (g_12 ≠ 0): use --method mesh")
+        raise GridError("the chart is not orthogonal (g_12 ≠ 0), which this finite-volume "
+                        "grid does not handle: use --method mesh")
 
     def sqrt_g(i: int, u1: np.ndarray, u2: np.ndarray) -> np.ndarray:
         return np.sqrt(m.metric_at(u1, u2)[..., i, i])
@@ -99,17 +151,30 @@ def grid_bundle(manifold: Manifold, n1: int, n2: int) -> DiscreteBundle:
     A = m.volume_element_at(x1[:, None, :, None], x2[None, :, None, :])
     area = np.einsum("iq,jr,ijqr->ij", w1, w2, A)
 
-    # u¹-links (i, j) – (i+1, j): face at u¹_{i+1/2}, path along u¹ at u²_j
-    f1 = c1[:-1] + h1 / 2
-    s2, ws2 = _gauss(c2 - h2 / 2, c2 + h2 / 2)              # face extent in u²
-    face = np.einsum("jr,ijr->ij", ws2, sqrt_g(1, f1[:, None, None], s2[None]))
-    p1, wp1 = _gauss(c1[:-1], c1[1:])                       # path in u¹, (n1-1, q)
-    P1, P2 = p1[:, None, :], c2[None, :, None]
-    dist = np.einsum("iq,ijq->ij", wp1, sqrt_g(0, P1, P2))
-    # ρ_ab for a = (i, j), b = (i+1, j): transport from b to a, ∫_b^a ω = −∫ ω_1 du¹
-    rho1 = -np.einsum("iq,ijq->ij", wp1, m.connection_form_at(P1, P2)[..., 0, 1, 0])
-    e1 = np.stack([node[:-1].ravel(), node[1:].ravel()], axis=1)
-    w_1 = (face / dist).ravel()
+    def u1_links(a1: np.ndarray, b1: np.ndarray, face1: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """Conductance and ρ of u¹-links from centres a1 to b1 (path along u¹ at each u²_j),
+        through the face at u¹ = face1."""
+        s2, ws2 = _gauss(c2 - h2 / 2, c2 + h2 / 2)
+        face = np.einsum("jr,ijr->ij", ws2, sqrt_g(1, face1[:, None, None], s2[None]))
+        p1, wp1 = _gauss(a1, b1)
+        P1, P2 = p1[:, None, :], c2[None, :, None]
+        dist = np.einsum("iq,ijq->ij", wp1, sqrt_g(0, P1, P2))
+        # ρ_ab, transport from b to a: ∫_b^a ω = −∫_a^b ω_1 du¹
+        rho = -np.einsum("iq,ijq->ij", wp1, m.connection_form_at(P1, P2)[..., 0, 1, 0])
+        return face / dist, rho
+
+    # u¹-links (i, j) – (i+1, j); on a periodic u¹ the last wraps round
+    edges, weights, angles = [], [], []
+    if m.periodic[0]:
+        w_1, rho1 = u1_links(c1, c1 + h1, c1 + h1 / 2)
+        rho1[-1] -= 2 * math.pi * lift1
+        edges.append(np.stack([node.ravel(), np.roll(node, -1, axis=0).ravel()], axis=1))
+    else:
+        w_1, rho1 = u1_links(c1[:-1], c1[1:], c1[:-1] + h1 / 2)
+        edges.append(np.stack([node[:-1].ravel(), node[1:].ravel()], axis=1))
+    weights.append(w_1.ravel())
+    angles.append(rho1.ravel())
 
     # u²-links (i, j) – (i, j+1), the last one wrapping round
     s1, ws1 = _gauss(c1 - h1 / 2, c1 + h1 / 2)              # face extent in u¹
@@ -119,17 +184,38 @@ def grid_bundle(manifold: Manifold, n1: int, n2: int) -> DiscreteBundle:
     Q1, Q2 = c1[:, None, None], p2[None]
     dist2 = np.einsum("jq,ijq->ij", wp2, sqrt_g(1, Q1, Q2))
     rho2 = -np.einsum("jq,ijq->ij", wp2, m.connection_form_at(Q1, Q2)[..., 0, 1, 1])
-    rho2[:, -1] -= 2 * math.pi * _pole_winding(m)
-    e2 = np.stack([node.ravel(), np.roll(node, -1, axis=1).ravel()], axis=1)
-    w_2 = (face2 / dist2).ravel()
+    rho2[:, -1] -= 2 * math.pi * lift2
+    edges.append(np.stack([node.ravel(), np.roll(node, -1, axis=1).ravel()], axis=1))
+    weights.append((face2 / dist2).ravel())
+    angles.append(rho2.ravel())
 
     xyz = m.embed(U1, U2).reshape(-1, 3) if m.embedding is not None else np.zeros((n1 * n2, 3))
+    mass = area.ravel()
+    coords = np.stack([U1, U2], -1).reshape(-1, 2)
+    dirichlet = None
+    # boundary ends of a non-periodic u¹: a ghost node on each boundary face, held at ψ = 0
+    ghosts = []
+    if not m.periodic[0]:
+        for end, row in ((lo1, 0), (hi1, n1 - 1)):
+            if _is_pole(m, end):
+                continue
+            w_b, rho_b = u1_links(c1[[row]], np.array([end]), np.array([end]))
+            ghost = n1 * n2 + len(ghosts) * n2 + np.arange(n2)
+            ghosts.append(end)
+            edges.append(np.stack([node[row], ghost], axis=1))
+            weights.append(np.abs(w_b.ravel()))
+            angles.append(rho_b.ravel())
+    if ghosts:
+        n_ghost = len(ghosts) * n2
+        gu = np.concatenate([np.stack([np.full(n2, e), c2], -1) for e in ghosts])
+        gxyz = m.embed(gu[:, 0], gu[:, 1]) if m.embedding is not None else np.zeros((n_ghost, 3))
+        xyz = np.concatenate([xyz, gxyz])
+        mass = np.concatenate([mass, np.full(n_ghost, np.min(mass))])
+        coords = np.concatenate([coords, gu])
+        dirichlet = np.concatenate([np.zeros(n1 * n2, bool), np.ones(n_ghost, bool)])
     return DiscreteBundle(
-        xyz=xyz,
-        mass=area.ravel(),
-        edges=np.concatenate([e1, e2]),
-        weights=np.concatenate([w_1, w_2]),
-        angles=np.concatenate([rho1.ravel(), rho2.ravel()]),
-        info={"method": "grid", "shape": (n1, n2), "coords": np.stack([U1, U2], -1)
-              .reshape(-1, 2)},
+        xyz=xyz, mass=mass, edges=np.concatenate(edges), weights=np.concatenate(weights),
+        angles=np.concatenate(angles), dirichlet=dirichlet,
+        info={"method": "grid", "shape": (n1, n2), "coords": coords,
+              "spin_structure": spin_structure or "pp"},
     )

@@ -1,0 +1,118 @@
+"""Reading and writing triangle mesh files: OBJ, OFF, PLY, STL.
+
+OBJ is read by a small reader of our own; OFF, PLY and STL go through meshio. Why both:
+meshio (5.3) handles the binary and ASCII variants of PLY and STL and merges STL's
+per-triangle vertices, which is worth a dependency; but it refuses real-world OBJ files
+whose texture-coordinate count differs from the vertex count (``f v/vt`` faces, as in
+``shared/meshes/spot.obj``), and only positions and faces are needed here. trimesh would
+read both but re-orders and splits vertices along texture seams unless told not to.
+
+Polygons with more than three corners are split into a fan of triangles (exact for the
+planar convex polygons files usually hold). Exact duplicate vertices are merged and
+vertices that no face uses are dropped; everything else is checked by
+:meth:`TriangleMesh.validate`, which names the first problem.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .mesh import MeshError, TriangleMesh
+
+__all__ = ["read_mesh", "write_mesh", "MESH_FORMATS"]
+
+MESH_FORMATS = (".obj", ".off", ".ply", ".stl")
+
+
+def _read_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    verts: list[list[float]] = []
+    faces: list[list[int]] = []
+    with open(path, encoding="utf-8", errors="replace") as fh:
+        for lineno, line in enumerate(fh, 1):
+            parts = line.split("#", 1)[0].split()
+            if not parts:
+                continue
+            if parts[0] == "v":
+                try:
+                    xyz = [float(x) for x in parts[1:4]]
+                except ValueError:
+                    raise MeshError(f"{path.name} line {lineno}: bad vertex {line.strip()!r}"
+                                    ) from None
+                if len(xyz) != 3:
+                    raise MeshError(f"{path.name} line {lineno}: a vertex needs 3 coordinates")
+                verts.append(xyz)
+            elif parts[0] == "f":
+                idx = []
+                for tok in parts[1:]:
+                    try:
+                        i = int(tok.split("/", 1)[0])
+                    except ValueError:
+                        raise MeshError(f"{path.name} line {lineno}: bad face index {tok!r}"
+                                        ) from None
+                    if i == 0:
+                        raise MeshError(f"{path.name} line {lineno}: OBJ indices start at 1")
+                    idx.append(i - 1 if i > 0 else len(verts) + i)
+                if len(idx) < 3:
+                    raise MeshError(f"{path.name} line {lineno}: a face needs 3 vertices")
+                faces.extend([idx[0], idx[k], idx[k + 1]] for k in range(1, len(idx) - 1))
+    return np.array(verts, dtype=float).reshape(-1, 3), np.array(faces, dtype=np.int64)
+
+
+def _read_meshio(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    import meshio
+
+    try:
+        m = meshio.read(str(path))
+    except Exception as exc:  # meshio raises many kinds; all mean "unreadable file"
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise MeshError(f"cannot read {path.name}: {msg}") from None
+    tris = []
+    for block in m.cells:
+        data = np.asarray(block.data)
+        if block.type == "triangle":
+            tris.append(data)
+        elif block.type in ("quad", "polygon") or block.type.startswith("polygon"):
+            n = data.shape[1]
+            tris.extend(data[:, [0, k, k + 1]] for k in range(1, n - 1))
+        elif block.type in ("vertex", "line"):
+            continue
+        else:
+            raise MeshError(f"{path.name}: cells of type {block.type!r} are not a surface mesh")
+    if not tris:
+        raise MeshError(f"{path.name} has no triangles")
+    return np.asarray(m.points, dtype=float)[:, :3], np.concatenate(tris).astype(np.int64)
+
+
+def read_mesh(path: str | Path) -> TriangleMesh:
+    """Read a triangle mesh from an OBJ, OFF, PLY or STL file (validated by mesh_bundle)."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in MESH_FORMATS:
+        raise MeshError(f"{path.name}: unsupported mesh format (use {', '.join(MESH_FORMATS)})")
+    if not path.is_file():
+        raise MeshError(f"mesh file {path} does not exist")
+    V, F = _read_obj(path) if suffix == ".obj" else _read_meshio(path)
+    if len(F) == 0:
+        raise MeshError(f"{path.name} has no faces")
+    if F.min() < 0 or F.max() >= len(V):
+        raise MeshError(f"{path.name}: a face refers to vertex {int(F.max()) + 1}, but the "
+                        f"file has {len(V)} vertices")
+    # merge exact duplicates (STL-like files), drop vertices no face uses
+    uniq, inv = np.unique(V, axis=0, return_inverse=True)
+    F = inv.reshape(-1)[F]
+    used = np.unique(F)
+    remap = np.full(len(uniq), -1)
+    remap[used] = np.arange(len(used))
+    return TriangleMesh(uniq[used], remap[F])
+
+
+def write_mesh(path: str | Path, mesh: TriangleMesh) -> None:
+    """Write ``mesh`` in the format named by the suffix (through meshio)."""
+    import meshio
+
+    path = Path(path)
+    if path.suffix.lower() not in MESH_FORMATS:
+        raise MeshError(f"{path.name}: unsupported mesh format (use {', '.join(MESH_FORMATS)})")
+    meshio.write(str(path), meshio.Mesh(mesh.vertices, [("triangle", mesh.faces.astype(np.int32))]))

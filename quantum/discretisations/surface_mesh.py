@@ -1,0 +1,198 @@
+"""Triangle meshes of the catalogue surfaces, and the spin structure of their bundles.
+
+* sphere, spheroid: the icosphere of subdivision level L, mapped onto the surface
+  (x, y, z) → (a x, a y, c z): 10·4^L + 2 vertices;
+* surfaces of revolution with poles: the (t, φ) grid with one vertex at each pole and fans of
+  triangles round it ("UV sphere"); with boundary ends: the grid rows on the ends are the
+  boundary (Dirichlet);
+* torus-like (periodic) charts — torus, closed revolution profiles, height fields: the
+  periodic (u¹, u²) grid, each cell split into two triangles.
+
+Faces are oriented like the coordinate frame (normal ∥ ∂_1X × ∂_2X = e_1 × e_2), so a mesh
+and the grid describe the same oriented surface and agree on the sign of s.
+
+On periodic charts the four spin structures are chosen as on the grid: "pp" means spinors
+are periodic round both coordinate loops *in the coordinate frame*. The mesh's vertex frames
+are intrinsic; the loop parity is measured by regauging the lifted angles to the coordinate
+frame along each generator loop, and corrected with 2π on the edges crossing the other seam.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from classical.geometry import Manifold
+
+from ..bundle import DiscreteBundle
+from .grid import SPIN_STRUCTURES, GridError, grid_shape
+from .mesh import (
+    MeshError,
+    TriangleMesh,
+    _vertex_angles,
+    check_spin_structure,
+    icosphere,
+    mesh_bundle,
+)
+
+__all__ = ["mesh_surface", "surface_mesh_bundle", "SurfaceMesh"]
+
+
+class SurfaceMesh(TriangleMesh):
+    """A catalogue mesh: a TriangleMesh that knows the chart coordinates of its vertices
+    and, on periodic charts, its grid shape (for the spin structure)."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, coords: np.ndarray,
+                 shape: tuple[int, int] | None = None) -> None:
+        super().__init__(vertices, faces)
+        object.__setattr__(self, "coords", np.asarray(coords, float))
+        object.__setattr__(self, "shape", shape)
+
+
+def _pole_ends(m: Manifold) -> tuple[bool, bool]:
+    from .grid import _is_pole
+
+    lo, hi = m.domain[0]
+    return (not m.periodic[0] and _is_pole(m, lo), not m.periodic[0] and _is_pole(m, hi))
+
+
+def _grid_faces(n1: int, n2: int, wrap1: bool) -> np.ndarray:
+    """Two triangles per cell of an n1 × n2 vertex grid, periodic in the second index
+    (and the first if wrap1), ordered (i, j), (i+1, j), (i+1, j+1) and (i, j), (i+1, j+1),
+    (i, j+1): counter-clockwise in (u¹, u²)."""
+    rows = n1 if wrap1 else n1 - 1
+    i, j = np.meshgrid(np.arange(rows), np.arange(n2), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    idx = lambda a, b: (a % n1) * n2 + (b % n2)  # noqa: E731
+    a, b, c, d = idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)
+    return np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+
+
+def mesh_surface(manifold: Manifold, resolution: int) -> SurfaceMesh:
+    """Mesh a catalogue surface at ``resolution`` (icosphere level for sphere and spheroid,
+    otherwise the number of cells across the first coordinate)."""
+    m = manifold
+    if m.dim != 2 or m.domain is None or m.embedding is None or m.embedding.shape[0] != 3:
+        raise MeshError("only embedded surfaces with a coordinate domain can be meshed")
+    if m.name in ("sphere", "spheroid"):
+        a = m.params.get("a", m.params.get("radius"))
+        c = m.params.get("c", m.params.get("radius"))
+        ico = icosphere(resolution)
+        V = ico.vertices * np.array([a, a, c])
+        th = np.arccos(np.clip(ico.vertices[:, 2], -1, 1))
+        ph = np.mod(np.arctan2(ico.vertices[:, 1], ico.vertices[:, 0]), 2 * math.pi)
+        return SurfaceMesh(V, ico.faces, np.stack([th, ph], 1))
+    if not m.periodic[1]:
+        raise MeshError("the structured mesher needs a periodic second coordinate")
+    (lo1, hi1), (lo2, hi2) = m.domain
+    n1, n2 = grid_shape(m, resolution)
+    u2 = lo2 + (hi2 - lo2) * np.arange(n2) / n2
+    if m.periodic[0]:
+        u1 = lo1 + (hi1 - lo1) * np.arange(n1) / n1
+        U1, U2 = np.meshgrid(u1, u2, indexing="ij")
+        coords = np.stack([U1.ravel(), U2.ravel()], 1)
+        F = _grid_faces(n1, n2, wrap1=True)
+        return SurfaceMesh(m.embed(coords[:, 0], coords[:, 1]), F, coords, (n1, n2))
+    north, south = _pole_ends(m)
+    u1 = np.linspace(lo1, hi1, n1 + 1)
+    rows = u1[1 if north else 0: n1 if south else n1 + 1]
+    U1, U2 = np.meshgrid(rows, u2, indexing="ij")
+    coords = [np.stack([U1.ravel(), U2.ravel()], 1)]
+    F = [_grid_faces(len(rows), n2, wrap1=False)]
+    nv = len(rows) * n2
+    j = np.arange(n2)
+    if north:
+        pole = nv
+        coords.append([[lo1, 0.0]])
+        F.append(np.stack([np.full(n2, pole), j, (j + 1) % n2], 1))
+        nv += 1
+    if south:
+        pole = nv
+        last = (len(rows) - 1) * n2
+        coords.append([[hi1, 0.0]])
+        F.append(np.stack([last + j, np.full(n2, pole), last + (j + 1) % n2], 1))
+        nv += 1
+    coords = np.concatenate([np.asarray(c, float) for c in coords])
+    return SurfaceMesh(m.embed(coords[:, 0], coords[:, 1]), np.concatenate(F), coords)
+
+
+def _loop_parity(bundle: DiscreteBundle, mesh: SurfaceMesh, manifold: Manifold,
+                 loop: np.ndarray) -> int:
+    """Parity of the number of 2π turns of the lifted transport round a closed vertex loop,
+    measured in the coordinate frame (0: spinors periodic round it, 1: antiperiodic)."""
+    phi, _ = _vertex_angles(mesh)
+    tail, head = mesh.tails, mesh.heads
+    u = mesh.coords
+    E = manifold.frame_vectors_at(u[:, 0], u[:, 1])            # (V, 3, 2)
+    d = mesh.vertices[head] - mesh.vertices[tail]
+    gamma = np.arctan2(np.einsum("hk,hk->h", d, E[tail, :, 1]),
+                       np.einsum("hk,hk->h", d, E[tail, :, 0]))
+    # β_v: the angle of the coordinate e_1 in v's intrinsic frame (circular mean)
+    z = np.bincount(tail, weights=np.cos(phi - gamma), minlength=mesh.n_vertices) + 1j * \
+        np.bincount(tail, weights=np.sin(phi - gamma), minlength=mesh.n_vertices)
+    beta = np.angle(z)
+    n = mesh.n_vertices
+    key = {(int(a), int(b)): e for e, (a, b) in enumerate(bundle.edges)}
+    total, reduced = 0.0, 0.0
+    for a, b in zip(loop, np.roll(loop, -1), strict=True):
+        # transport a → b is ρ_{ba}; stored edges are (i, j) with ρ_ij (j → i)
+        if (b, a) in key:
+            rho = bundle.angles[key[b, a]]
+        elif (a, b) in key:
+            rho = -bundle.angles[key[a, b]]
+        else:
+            raise MeshError(f"vertices {a} and {b} of the loop are not joined by an edge")
+        total += rho
+        coord = rho - beta[b] + beta[a]
+        reduced += (coord + math.pi) % (2 * math.pi) - math.pi
+    del n
+    return int(round((total - reduced) / (2 * math.pi))) % 2
+
+
+def _flip_across_seam(bundle: DiscreteBundle, mesh: SurfaceMesh, axis: int) -> np.ndarray:
+    """Angles with +2π on every edge crossing the seam of coordinate ``axis`` (oriented):
+    flips the spin structure round the loops along that coordinate, keeps face holonomies."""
+    n1, n2 = mesh.shape
+    idx = np.arange(n1 * n2).reshape(n1, n2)
+    last, first = (idx[-1], idx[0]) if axis == 0 else (idx[:, -1], idx[:, 0])
+    side = np.zeros(mesh.n_vertices, dtype=int)
+    side[last], side[first] = 1, 2
+    i, j = bundle.edges.T
+    angles = bundle.angles.copy()
+    # ρ_ij is the transport j → i: crossing forward (last row → first row) is +2π
+    angles[(side[i] == 2) & (side[j] == 1)] += 2 * math.pi
+    angles[(side[i] == 1) & (side[j] == 2)] -= 2 * math.pi
+    return angles
+
+
+def surface_mesh_bundle(manifold: Manifold, resolution: int,
+                        spin_structure: str | None = None) -> DiscreteBundle:
+    """The mesh bundle of a catalogue surface, with the requested spin structure."""
+    from dataclasses import replace
+
+    mesh = mesh_surface(manifold, resolution)
+    bundle = mesh_bundle(mesh)
+    bundle.info["coords"] = mesh.coords
+    periodic = mesh.shape is not None
+    if spin_structure is not None and spin_structure not in SPIN_STRUCTURES:
+        raise GridError(f"unknown spin structure {spin_structure!r} (choose from "
+                        f"{', '.join(SPIN_STRUCTURES)})")
+    if not periodic:
+        if spin_structure not in (None, "pp"):
+            raise GridError("this surface has a unique spin structure here (poles or a "
+                            "boundary): leave --spin-structure at its default")
+        return bundle
+    want = spin_structure or "pp"
+    n1, n2 = mesh.shape
+    idx = np.arange(n1 * n2).reshape(n1, n2)
+    for axis, loop in ((0, idx[:, 0]), (1, idx[0, :])):
+        target = 1 if want[axis] == "a" else 0
+        if _loop_parity(bundle, mesh, manifold, loop) != target:
+            bundle = replace(bundle, angles=_flip_across_seam(bundle, mesh, axis))
+    check_spin_structure(bundle)
+    for axis, loop in ((0, idx[:, 0]), (1, idx[0, :])):
+        if _loop_parity(bundle, mesh, manifold, loop) != (1 if want[axis] == "a" else 0):
+            raise MeshError("could not set the spin structure on this mesh")
+    bundle.info["spin_structure"] = want
+    return bundle
