@@ -9,8 +9,9 @@ read both but re-orders and splits vertices along texture seams unless told not 
 
 Polygons with more than three corners are split into a fan of triangles (exact for the
 planar convex polygons files usually hold). Exact duplicate vertices are merged and
-vertices that no face uses are dropped; everything else is checked by
-:meth:`TriangleMesh.validate`, which names the first problem.
+vertices that no face uses are dropped, keeping the file's order; everything else is checked
+by :meth:`TriangleMesh.validate`, which names the first problem. Vertex and face numbers in
+messages count from 0 in file order.
 """
 
 from __future__ import annotations
@@ -99,13 +100,15 @@ def read_mesh(path: str | Path) -> TriangleMesh:
     if F.min() < 0 or F.max() >= len(V):
         raise MeshError(f"{path.name}: a face refers to vertex {int(F.max()) + 1}, but the "
                         f"file has {len(V)} vertices")
-    # merge exact duplicates (STL-like files), drop vertices no face uses
-    uniq, inv = np.unique(V, axis=0, return_inverse=True)
-    F = inv.reshape(-1)[F]
-    used = np.unique(F)
-    remap = np.full(len(uniq), -1)
-    remap[used] = np.arange(len(used))
-    return TriangleMesh(uniq[used], remap[F])
+    # merge exact duplicates (STL-like files) and drop vertices no face uses, keeping the
+    # file's order, so that messages name vertices by their position in the file (from 0)
+    _, first, inv = np.unique(V, axis=0, return_index=True, return_inverse=True)
+    rep = first[inv.reshape(-1)]                     # each vertex → its first copy
+    F = rep[F]
+    used = np.zeros(len(V), dtype=bool)
+    used[F] = True
+    remap = np.cumsum(used) - 1
+    return TriangleMesh(V[used], remap[F])
 
 
 def write_mesh(path: str | Path, mesh: TriangleMesh) -> None:
