@@ -414,3 +414,27 @@ def total_holonomy(bundle: DiscreteBundle) -> float:
     the discrete connection) when no face carries curvature beyond ±π."""
     hol = face_holonomy(bundle)
     return float(np.sum((hol + math.pi) % (2 * math.pi) - math.pi))
+
+
+def vertex_frames(mesh: TriangleMesh) -> tuple[np.ndarray, np.ndarray]:
+    """The first axis and the unit normal of every vertex's intrinsic frame, in R³.
+
+    A vertex frame's first axis points along the vertex's first outgoing halfedge (the one
+    with φ = 0 in :func:`_vertex_angles`), projected onto the tangent plane whose normal is
+    the area-weighted mean of the (oriented) face normals; the second axis is normal × first.
+    Returns (first (V, 3), normal (V, 3)), unit vectors.
+    """
+    V, F = mesh.vertices, mesh.faces
+    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])   # 2·area·normal
+    normal = np.zeros_like(V)
+    for c in range(3):
+        np.add.at(normal, F[:, c], fn)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    tail, head = mesh.tails, mesh.heads
+    h = np.arange(len(tail))
+    ref = np.full(mesh.n_vertices, -1)
+    ref[tail[::-1]] = h[::-1]
+    d = V[head[ref]] - V
+    d -= np.einsum("vk,vk->v", d, normal)[:, None] * normal
+    first = d / np.linalg.norm(d, axis=1, keepdims=True)
+    return first, normal

@@ -1,0 +1,282 @@
+"""Initial states: gauge-covariant Gaussian wave packets, eigenstates and their superpositions.
+
+A packet for spin weight s centred at the chart point ``at`` = (u¹, u²), with kinetic momentum
+ħk along the heading A (the angle from e_1 toward e_2 of the coordinate frame at the centre,
+as in the classical command) and width Δ (geodesic distance):
+
+    ψ(x) ∝ exp(−|ξ|²/(4Δ²)) · exp(i k ξ·ĥ) · e^{isβ(x)},       |ψ|² ∝ exp(−d²/(2Δ²)),
+
+in the radial gauge: ξ(x) are geodesic normal coordinates about the centre (so |ξ| = d, the
+geodesic distance), and β(x) is the angle, in the node's own frame, of the centre frame's first
+axis parallel transported to x. Components in any other frame follow from ψ → e^{−isα}ψ, so
+the packet is gauge covariant: a discretisation's node frames (coordinate frames on the grid,
+intrinsic vertex frames on a mesh, see :func:`node_frames`) enter only through β.
+
+Approximations (all far below the discretisation errors for Δ ≤ 0.1 × the radius of curvature):
+
+* normal coordinates from the tangent-plane projection p = P(x − x_c), corrected to third
+  order with the shape operator S at the centre: ξ = p + (1/6)(pᵀSp) Sp (the geodesic's
+  tangent part is ξ − (1/6) II(ξ,ξ) Sξ + O(ξ⁴)); exact to O(κ³d⁴);
+* transport of the centre frame along the radial geodesic by the minimal rotation of R³ that
+  takes the centre's normal to the node's (exact along great circles of a sphere, O(d³)
+  otherwise);
+* ψ is set to 0 beyond the chord 12Δ (|ψ| < e^{−36} there) and on the far side of the
+  surface (where the normal turns by more than 90° from the centre's): keep Δ ≲ R/8.
+
+Measured kinetic momentum (:func:`quantum.observables.kinetic_momentum`, the R³ vector
+m d⟨x⟩/dt): on a sphere of radius R the continuum value is ħk(1 − Δ²/(3R²)) along ĥ (the R³
+sum of tangent vectors that tilt away from the centre's tangent plane), i.e. 0.33 % low at
+Δ = 0.1 R, growing like Δ²/R² beyond; the discretisation adds O((kh)²).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from fractions import Fraction
+
+import numpy as np
+
+from classical.errors import CurvedspinError
+from classical.geometry import Manifold
+
+from .bundle import DiscreteBundle
+
+__all__ = ["PacketError", "ResolutionWarning", "node_frames", "shape_operator",
+           "check_centre", "packet_at_points", "gaussian_packet", "check_packet_resolution",
+           "eigenstate", "superposition", "CUTOFF_WIDTHS", "MIN_POINTS_PER_WAVELENGTH",
+           "WARN_POINTS_PER_WAVELENGTH"]
+
+CUTOFF_WIDTHS = 12.0
+MIN_POINTS_PER_WAVELENGTH = 4.0      # refuse below: the grid cannot carry the wave
+WARN_POINTS_PER_WAVELENGTH = 10.0    # warn below: dispersion errors of order (kh)²
+
+
+class PacketError(CurvedspinError):
+    """An initial state that cannot be built (one-line message)."""
+
+
+class ResolutionWarning(UserWarning):
+    """The packet is poorly resolved (fewer than 10 nodes per wavelength or width)."""
+
+
+def node_frames(bundle: DiscreteBundle, manifold: Manifold | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(first axis, unit normal) in R³ of every node's frame, shapes (N, 3).
+
+    Grid: the coordinate frame e_1 at the node's chart point. Mesh: the intrinsic vertex frame
+    (:func:`quantum.discretisations.mesh.vertex_frames`).
+    """
+    method = bundle.info.get("method")
+    if method == "mesh":
+        from .discretisations.mesh import TriangleMesh, vertex_frames
+
+        return vertex_frames(TriangleMesh(bundle.xyz, bundle.info["faces"]))
+    if method == "grid":
+        if manifold is None:
+            raise PacketError("the grid's node frames need the manifold")
+        u = bundle.info["coords"]
+        E = manifold.frame_vectors_at(u[:, 0], u[:, 1])
+        n = np.cross(E[:, :, 0], E[:, :, 1])
+        return E[:, :, 0], n / np.linalg.norm(n, axis=1, keepdims=True)
+    raise PacketError(f"unknown node frames for a bundle of method {method!r}")
+
+
+def check_centre(manifold: Manifold, at: tuple[float, float]) -> tuple[float, float]:
+    """The centre in the chart (periodic coordinates wrapped); refuses points off the chart
+    and the chart's poles (the frame e_1 is undefined there)."""
+    if manifold.dim != 2 or manifold.embedding is None or manifold.domain is None:
+        raise PacketError("packets need an embedded surface with a coordinate domain")
+    u = [float(x) for x in at]
+    if len(u) != 2 or not all(math.isfinite(x) for x in u):
+        raise PacketError(f"the packet centre must be two finite numbers, got {at}")
+    for i, ((lo, hi), per) in enumerate(zip(manifold.domain, manifold.periodic, strict=True)):
+        if per:
+            u[i] = lo + (u[i] - lo) % (hi - lo)
+        elif not lo <= u[i] <= hi:
+            raise PacketError(f"the packet centre u{i + 1} = {u[i]:g} is off the surface "
+                              f"(the chart has {lo:g} ≤ u{i + 1} ≤ {hi:g})")
+    g = manifold.metric_at(np.array(u[0]), np.array(u[1]))
+    if not np.linalg.det(g) > 1e-14 * max(1.0, float(np.trace(g))) ** 2:
+        raise PacketError(f"the packet centre ({u[0]:g}, {u[1]:g}) is a pole of the chart: "
+                          "the heading is undefined there; move it off the pole")
+    return u[0], u[1]
+
+
+def shape_operator(manifold: Manifold, at: tuple[float, float], eps: float = 1e-5
+                   ) -> np.ndarray:
+    """S_ab = II(e_a, e_b) at the chart point, in the orthonormal frame (2×2, symmetric), by
+    central differences of the normal; the sign makes II(v, v) the normal (n = e_1 × e_2)
+    component of the acceleration of a geodesic with velocity v."""
+    u = np.array(at, float)
+
+    def normal(v: np.ndarray) -> np.ndarray:
+        E = manifold.frame_vectors_at(np.array(v[0]), np.array(v[1]))
+        n = np.cross(E[:, 0], E[:, 1])
+        return n / np.linalg.norm(n)
+
+    J, dn = np.zeros((3, 2)), np.zeros((3, 2))
+    for i in range(2):
+        step = np.zeros(2)
+        step[i] = eps
+        J[:, i] = (manifold.embed(*(u + step)) - manifold.embed(*(u - step))) / (2 * eps)
+        dn[:, i] = (normal(u + step) - normal(u - step)) / (2 * eps)
+    E = manifold.frame_vectors_at(np.array(u[0]), np.array(u[1]))
+    B = E.T @ J                                     # coordinate -> frame components
+    II = -dn.T @ J                                  # II_ij = −∂_i n · ∂_j X
+    Binv = np.linalg.inv(B)
+    S = Binv.T @ II @ Binv
+    return 0.5 * (S + S.T)
+
+
+def packet_at_points(manifold: Manifold, spin: Fraction | float, at: tuple[float, float],
+                     heading: float, wavenumber: float, width: float, xyz: np.ndarray,
+                     first: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """The (unnormalised) packet at points ``xyz`` (P, 3) whose frames have first axis
+    ``first`` and normal ``normal`` (P, 3): components in those frames (module doc)."""
+    if not (math.isfinite(width) and width > 0):
+        raise PacketError(f"the packet width must be positive, got {width:g}")
+    if not math.isfinite(wavenumber) or not math.isfinite(heading):
+        raise PacketError("the wavenumber and the heading must be finite numbers")
+    u = check_centre(manifold, at)
+    xc = manifold.embed(np.array(u[0]), np.array(u[1]))
+    E = manifold.frame_vectors_at(np.array(u[0]), np.array(u[1]))
+    nc = np.cross(E[:, 0], E[:, 1])
+    nc /= np.linalg.norm(nc)
+    S = shape_operator(manifold, u)
+    s = float(spin)
+    d = np.asarray(xyz, float) - xc
+    chord = np.linalg.norm(d, axis=1)
+    near = chord <= CUTOFF_WIDTHS * width
+    near &= np.einsum("pk,k->p", np.asarray(normal), nc) > 0.0   # the same sheet
+    p = d[near] @ E                                                 # (P, 2) tangent coords
+    Sp = p @ S
+    xi = p + (np.einsum("pa,pa->p", p, Sp) / 6.0)[:, None] * Sp
+    hvec = np.array([math.cos(heading), math.sin(heading)])
+    amp = np.exp(-np.einsum("pa,pa->p", xi, xi) / (4 * width**2))
+    # centre frame's first axis, rotated minimally from n_c to each node's normal
+    ni = normal[near]
+    e1 = E[:, 0]
+    v = np.cross(nc, ni)
+    c = ni @ nc
+    w = e1 + np.cross(v, e1) + np.cross(v, np.cross(v, e1)) / (1.0 + c)[:, None]
+    f1 = first[near]
+    f2 = np.cross(ni, f1)
+    beta = np.arctan2(np.einsum("pk,pk->p", w, f2), np.einsum("pk,pk->p", w, f1))
+    out = np.zeros(len(d), dtype=complex)
+    out[near] = amp * np.exp(1j * (wavenumber * (xi @ hvec) + s * beta))
+    return out
+
+
+def _edge_length_near(bundle: DiscreteBundle, centre_xyz: np.ndarray, radius: float) -> float:
+    """The longest edge with an end within ``radius`` of the centre (chord)."""
+    i, j = bundle.edges.T
+    L = np.linalg.norm(bundle.xyz[i] - bundle.xyz[j], axis=1)
+    dist = np.linalg.norm(bundle.xyz[i] - centre_xyz, axis=1)
+    sel = dist <= radius
+    if not np.any(sel):
+        sel = dist <= np.min(dist) + 1e-12
+    keep = sel if bundle.dirichlet is None else sel & ~bundle.dirichlet[j] & ~bundle.dirichlet[i]
+    return float(np.max(L[keep if np.any(keep) else sel]))
+
+
+def check_packet_resolution(bundle: DiscreteBundle, centre_xyz: np.ndarray,
+                            wavenumber: float, width: float) -> float:
+    """Refuse (with the numbers) a wavelength 2π/k under 4 edge lengths or a width under one
+    edge length near the centre; warn (ResolutionWarning) under 10. Returns h."""
+    h = _edge_length_near(bundle, centre_xyz, 3 * width)
+    k = abs(wavenumber)
+    ppw = 2 * math.pi / (k * h) if k > 0 else math.inf
+    if ppw < MIN_POINTS_PER_WAVELENGTH:
+        raise PacketError(f"wavenumber {wavenumber:g} is too large for this resolution: the "
+                          f"wavelength {2 * math.pi / k:.3g} is only {ppw:.2f} edge lengths "
+                          f"(h = {h:.3g}); need k ≤ {2 * math.pi / (4 * h):.3g} or a finer "
+                          "resolution")
+    if width < h:
+        raise PacketError(f"width {width:g} is below the edge length {h:.3g} near the centre: "
+                          "widen the packet or refine the resolution")
+    if ppw < WARN_POINTS_PER_WAVELENGTH or width < 3 * h:
+        warnings.warn(f"the packet is poorly resolved: {ppw:.1f} edge lengths per wavelength, "
+                      f"{width / h:.1f} per width (h = {h:.3g}); expect dispersion errors of "
+                      f"order (kh)² = {(k * h) ** 2:.2g}", ResolutionWarning, stacklevel=2)
+    return h
+
+
+def _follow_spin_structure(bundle: DiscreteBundle, spin: Fraction | float,
+                           psi: np.ndarray) -> np.ndarray:
+    """Half-integer s: e^{isβ} is defined up to sign; choose the signs continuously along the
+    bundle's lifted transports (its spin structure), on a breadth-first tree of the packet's
+    support grown from its largest node (the support is a disk, so any tree will do)."""
+    import scipy.sparse as sps
+    from scipy.sparse.csgraph import breadth_first_order
+
+    n = bundle.n_nodes
+    i, j = bundle.edges.T
+    U = bundle.transports(spin)
+    on = np.abs(psi) > 0
+    keep = on[i] & on[j]
+    T = sps.coo_matrix((np.concatenate([U[keep], np.conj(U[keep])]),
+                        (np.concatenate([i[keep], j[keep]]), np.concatenate([j[keep], i[keep]]))),
+                       shape=(n, n)).tocsr()
+    root = int(np.argmax(np.abs(psi)))
+    order, pred = breadth_first_order(abs(T), root, directed=False, return_predecessors=True)
+    child = order[1:]
+    parent = pred[child]
+    link = np.asarray(T[parent, child]).ravel()          # transport child -> parent
+    rel = np.where(np.real(np.conj(psi[parent]) * link * psi[child]) < 0, -1.0, 1.0)
+    sign = np.ones(n)
+    rel_of = dict(zip(child.tolist(), rel.tolist(), strict=True))
+    for c, p in zip(child.tolist(), parent.tolist(), strict=True):
+        sign[c] = sign[p] * rel_of[c]
+    return psi * sign
+
+
+def gaussian_packet(bundle: DiscreteBundle, manifold: Manifold, spin: Fraction | float,
+                    at: tuple[float, float], heading: float, wavenumber: float, width: float,
+                    *, frame_angles: np.ndarray | None = None,
+                    check_resolution: bool = True) -> np.ndarray:
+    """The packet on the bundle's unknowns (Dirichlet nodes removed), normalised in the M
+    inner product: Σ M_i |ψ_i|² = 1.
+
+    ``frame_angles`` α_i: the node frames of this bundle are those of the discretisation
+    rotated by α_i (as after ``bundle.regauge(alpha)``); ψ_i then carries e^{−isα_i}.
+    """
+    if not (math.isfinite(width) and width > 0):
+        raise PacketError(f"the packet width must be positive, got {width:g}")
+    u = check_centre(manifold, at)
+    if check_resolution:
+        check_packet_resolution(bundle, manifold.embed(np.array(u[0]), np.array(u[1])),
+                                wavenumber, width)
+    first, normal = node_frames(bundle, manifold)
+    psi = packet_at_points(manifold, spin, u, heading, wavenumber, width, bundle.xyz,
+                           first, normal)
+    if frame_angles is not None:
+        psi = psi * np.exp(-1j * float(spin) * np.asarray(frame_angles, float))
+    if Fraction(spin).limit_denominator(2).denominator == 2:
+        psi = _follow_spin_structure(bundle, spin, psi)
+    mass = bundle.mass
+    if bundle.dirichlet is not None:
+        keep = ~bundle.dirichlet
+        psi, mass = psi[keep], mass[keep]
+    norm2 = float(np.sum(mass * np.abs(psi) ** 2))
+    if not norm2 > 0:
+        raise PacketError("the packet has no weight on the unknowns (centre too close to a "
+                          "boundary, or width far below the resolution)")
+    return psi / math.sqrt(norm2)
+
+
+def eigenstate(H, M, n: int = 0, **kwargs) -> tuple[float, np.ndarray]:
+    """The n-th eigenpair (E_n, ψ_n) of Hψ = EMψ, ψ M-normalised (lowest_eigenpairs)."""
+    from .spectrum import lowest_eigenpairs
+
+    E, V = lowest_eigenpairs(H, M, k=n + 1, **kwargs)
+    return float(E[n]), V[:, n] / math.sqrt(float(np.real(np.vdot(V[:, n], M @ V[:, n]))))
+
+
+def superposition(vectors: np.ndarray, coefficients: np.ndarray, M) -> np.ndarray:
+    """Σ_n c_n ψ_n (columns of ``vectors``), normalised in the M inner product."""
+    psi = np.asarray(vectors) @ np.asarray(coefficients, dtype=complex)
+    norm2 = float(np.real(np.vdot(psi, M @ psi)))
+    if not norm2 > 0:
+        raise PacketError("the superposition vanishes")
+    return psi / math.sqrt(norm2)
