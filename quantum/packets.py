@@ -20,8 +20,9 @@ Approximations (all far below the discretisation errors for Δ ≤ 0.1 × the ra
 * transport of the centre frame along the radial geodesic by the minimal rotation of R³ that
   takes the centre's normal to the node's (exact along great circles of a sphere, O(d³)
   otherwise);
-* ψ is set to 0 beyond the chord 12Δ (|ψ| < e^{−36} there) and on the far side of the
-  surface (where the normal turns by more than 90° from the centre's): keep Δ ≲ R/8.
+* ψ is set to 0 beyond the chord 12Δ (|ψ| < e^{−36} there) and tapered smoothly to 0 where
+  the normal turns by 60°–90° from the centre's (the far side of the surface, where the
+  tangent-plane projection folds over): no effect above 1e-8 for Δ ≤ R/8.
 
 Measured kinetic momentum (:func:`quantum.observables.kinetic_momentum`, the R³ vector
 m d⟨x⟩/dt): on a sphere of radius R the continuum value is ħk(1 − Δ²/(3R²)) along ĥ (the R³
@@ -148,12 +149,13 @@ def packet_at_points(manifold: Manifold, spin: Fraction | float, at: tuple[float
     d = np.asarray(xyz, float) - xc
     chord = np.linalg.norm(d, axis=1)
     near = chord <= CUTOFF_WIDTHS * width
-    near &= np.einsum("pk,k->p", np.asarray(normal), nc) > 0.0   # the same sheet
+    facing = np.einsum("pk,k->p", np.asarray(normal), nc)
+    near &= facing > 0.0                                            # the same sheet
     p = d[near] @ E                                                 # (P, 2) tangent coords
     Sp = p @ S
     xi = p + (np.einsum("pa,pa->p", p, Sp) / 6.0)[:, None] * Sp
     hvec = np.array([math.cos(heading), math.sin(heading)])
-    amp = np.exp(-np.einsum("pa,pa->p", xi, xi) / (4 * width**2))
+    amp = np.exp(-np.einsum("pa,pa->p", xi, xi) / (4 * width**2)) * _window(facing[near])
     # centre frame's first axis, rotated minimally from n_c to each node's normal
     ni = normal[near]
     e1 = E[:, 0]
@@ -166,6 +168,15 @@ def packet_at_points(manifold: Manifold, spin: Fraction | float, at: tuple[float
     out = np.zeros(len(d), dtype=complex)
     out[near] = amp * np.exp(1j * (wavenumber * (xi @ hvec) + s * beta))
     return out
+
+
+def _window(c: np.ndarray) -> np.ndarray:
+    """Smooth (C^∞) cut-off in the cosine c of the normals' angle: 1 for c ≥ 1/2, 0 for
+    c ≤ 0 (the far side of the surface)."""
+    x = np.clip(2 * c, 0.0, 1.0)
+    a = np.where(x > 0, np.exp(-1 / np.maximum(x, 1e-300)), 0.0)
+    b = np.where(x < 1, np.exp(-1 / np.maximum(1 - x, 1e-300)), 0.0)
+    return a / (a + b)
 
 
 def _edge_length_near(bundle: DiscreteBundle, centre_xyz: np.ndarray, radius: float) -> float:

@@ -160,14 +160,15 @@ def test_bad_input(S2, grid64):
         gaussian_packet(grid64, S2, 1, AT, 0.0, 1.0, 0.01)
 
 
-def test_eigenstates_and_superpositions(S2, mesh4):
-    H, M = assemble(mesh4, 1)
+def test_eigenstates_and_superpositions(S2):
+    mesh3 = surface_mesh_bundle(S2, 3)
+    H, M = assemble(mesh3, 1)
     E0, psi0 = eigenstate(H, M, 0)
     assert E0 == pytest.approx(0.5, rel=1e-2)                 # l = 1: (2 − 1)/2
-    assert norm(mesh4, psi0) == pytest.approx(1.0, abs=1e-12)
+    assert norm(mesh3, psi0) == pytest.approx(1.0, abs=1e-12)
     from quantum.spectrum import lowest_eigenpairs
 
     _, V = lowest_eigenpairs(H, M, k=8)
     psi = superposition(V, np.array([1, 0, 0, 1j, 0, 0, 0, 2.0]), M)
-    assert norm(mesh4, psi) == pytest.approx(1.0, abs=1e-12)
+    assert norm(mesh3, psi) == pytest.approx(1.0, abs=1e-12)
     assert np.real(np.vdot(psi, H @ psi)) > E0

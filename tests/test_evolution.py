@@ -1,0 +1,178 @@
+"""Propagators: conservation, order, agreement, exact revivals, gauge invariance, motion."""
+
+import math
+
+import numpy as np
+import pytest
+
+from classical.surfaces import sphere
+from quantum.bundle import assemble
+from quantum.discretisations import grid_bundle, surface_mesh_bundle
+from quantum.evolution import (
+    AxisymExact,
+    Chebyshev,
+    CrankNicolson,
+    EigenDecomposition,
+    EvolutionError,
+    check_times,
+)
+from quantum.observables import Recorder, centroid, density, energy, kinetic_momentum, norm
+from quantum.packets import gaussian_packet, packet_at_points
+
+pytestmark = pytest.mark.filterwarnings("ignore::quantum.packets.ResolutionWarning")
+
+
+@pytest.fixture(scope="module")
+def S2():
+    return sphere(1.0)
+
+
+@pytest.fixture(scope="module")
+def small(S2):
+    """Grid 20 × 40 on the unit sphere, s = 1, a slow packet; dense reference propagator."""
+    b = grid_bundle(S2, 20)
+    H, M = assemble(b, 1)
+    psi = gaussian_packet(b, S2, 1, (1.2, 0.5), 0.3, 2.0, 0.3)
+    return b, H, M, psi, EigenDecomposition(H, M)
+
+
+def m_distance(b, a, c):
+    return math.sqrt(norm(b, a - c))
+
+
+def test_crank_nicolson_conserves_norm_and_energy(S2):
+    b = grid_bundle(S2, 24)
+    H, M = assemble(b, 1)
+    psi = gaussian_packet(b, S2, 1, (1.2, 0.5), 0.3, 3.0, 0.3)
+    E0 = energy(H, M, psi)
+    cn = CrankNicolson(H, M, 0.01)
+    out = cn.step(psi, 1000)
+    assert cn.steps == 1000
+    assert abs(norm(b, out) - 1) < 1e-12
+    assert abs(energy(H, M, out) - E0) < 1e-12 * E0
+
+
+def test_crank_nicolson_order_two(small):
+    """Order 2 on a superposition of the eigenstates below E = 40 (the packet filtered): the
+    raw sampled packet carries ~1e-7 of its weight in stiff modes (E up to 1.3e4 by the grid's
+    poles) whose CN phase error is O(1) until dt ≪ 1/E, which hides the order at these dt."""
+    from quantum.packets import superposition
+
+    b, H, M, psi, ref = small
+    c = ref.V.conj().T @ (M @ psi)
+    sel = ref.E < 40
+    psi = superposition(ref.V[:, sel], c[sel], M)
+    exact = ref.propagate(psi, 1.0)
+    dts = np.array([0.02, 0.01, 0.005])
+    errs = np.array([m_distance(b, CrankNicolson(H, M, dt).propagate(psi, 1.0), exact)
+                     for dt in dts])
+    slope = np.polyfit(np.log(dts), np.log(errs), 1)[0]
+    assert slope == pytest.approx(2.0, abs=0.1)
+
+
+def test_chebyshev_agrees_with_exact(small):
+    b, H, M, psi, ref = small
+    ch = Chebyshev(H, M, tol=1e-12)
+    for t in (0.3, 2.0):
+        out = ch.propagate(psi, t)
+        assert m_distance(b, out, ref.propagate(psi, t)) < 1e-8
+        assert abs(norm(b, out) - 1) < 1e-10
+        assert energy(H, M, out) == pytest.approx(energy(H, M, psi), rel=1e-10)
+    back = ch.propagate(ch.propagate(psi, 1.0), -1.0)
+    assert m_distance(b, back, psi) < 1e-9
+
+
+def test_momentum_is_mass_times_centroid_velocity(small):
+    b, H, M, psi, ref = small
+    dt = 1e-4
+    v = (centroid(b, ref.propagate(psi, dt)) - centroid(b, ref.propagate(psi, -dt))) / (2 * dt)
+    p = kinetic_momentum(b, psi, 1)
+    assert np.allclose(p, v, rtol=1e-6, atol=1e-8)
+
+
+@pytest.mark.parametrize("method", ["grid", "mesh"])
+@pytest.mark.parametrize("s", [1, 0.5])
+def test_gauge_invariance_of_evolution(S2, method, s):
+    """Densities and centroids are unchanged (1e-10) when the node frames are randomly
+    rotated: evolve ψ on the bundle and e^{−isα}ψ on bundle.regauge(α)."""
+    b = grid_bundle(S2, 16) if method == "grid" else surface_mesh_bundle(S2, 3)
+    alpha = np.random.default_rng(7).uniform(-math.pi, math.pi, b.n_nodes)
+    rb = b.regauge(alpha)
+    psi = gaussian_packet(b, S2, s, (1.2, 0.5), 0.3, 3.0, 0.35)
+    phi = gaussian_packet(rb, S2, s, (1.2, 0.5), 0.3, 3.0, 0.35, frame_angles=alpha)
+    H, M = assemble(b, s)
+    rH, rM = assemble(rb, s)
+    a = CrankNicolson(H, M, 0.01).step(psi, 100)
+    c = CrankNicolson(rH, rM, 0.01).step(phi, 100)
+    assert np.max(np.abs(density(a) - density(c))) < 1e-10
+    assert np.allclose(centroid(b, a), centroid(rb, c), atol=1e-10)
+    a = Chebyshev(H, M).propagate(psi, 0.5)
+    c = Chebyshev(rH, rM).propagate(phi, 0.5)
+    assert np.max(np.abs(density(a) - density(c))) < 1e-10
+
+
+def axisym_state(m, s, at, heading, k, width):
+    def state(T, P):
+        E = m.frame_vectors_at(T, P)
+        n = np.cross(E[..., 0], E[..., 1])
+        return packet_at_points(m, s, at, heading, k, width, m.embed(T, P).reshape(-1, 3),
+                                E[..., 0].reshape(-1, 3), n.reshape(-1, 3)).reshape(T.shape)
+    return state
+
+
+@pytest.mark.parametrize("s, period", [(1, 2 * math.pi), (0.5, 4 * math.pi),
+                                       pytest.param(-2, 2 * math.pi, marks=pytest.mark.slow)])
+def test_exact_revival_on_the_unit_sphere(S2, s, period):
+    """E = (l(l+1) − s²)/2: integer s → l(l+1) even, every difference an integer, revival at
+    2π; half-integer s → l(l+1) = n² + 2n + 3/4, differences (n−n')(n+n'+2)/2 ∈ ℤ/2, so 4π
+    (and at 2π the packet is elsewhere). k = 10, Δ = 0.15."""
+    ex = AxisymExact(S2, s, axisym_state(S2, s, (1.2, 2.0), 0.3, 10.0, 0.15), m_max=36,
+                     resolution=64)
+    assert ex.projection_loss < 1e-10
+    assert abs(ex.overlap(period)) >= 1 - 1e-8
+    assert abs(ex.overlap(1.0)) < 0.9
+    if period > 2 * math.pi:
+        assert abs(ex.overlap(2 * math.pi)) < 0.1
+
+
+def test_s0_packet_moves_on_a_great_circle(S2):
+    """s = 0, k = 20, Δ = 0.15: the centroid direction turns about the great circle of the
+    heading at angular speed (ħk/m)·(1 + 2Δ²/3) (the centroid sinks below the surface by Δ²
+    while ⟨π⟩ = ħk(1 − Δ²/3)), within 1.5 %, for t ≤ 0.05 (spreading time 2mΔ²/ħ = 0.045)."""
+    at, A, k, W = (1.2, 2.0), 0.3, 20.0, 0.15
+    ex = AxisymExact(S2, 0, axisym_state(S2, 0, at, A, k, W), m_max=45, resolution=48)
+    x0 = S2.embed(*at)
+    E = S2.frame_vectors_at(np.array(at[0]), np.array(at[1]))
+    h = math.cos(A) * E[:, 0] + math.sin(A) * E[:, 1]
+    axis = np.cross(x0, h)
+    for t in (0.01, 0.02, 0.05):
+        c = ex.centroid(ex.evaluate(t))
+        u = c / np.linalg.norm(c)
+        assert abs(u @ axis) < 1e-4
+        speed = math.atan2(u @ h, u @ x0) / t
+        assert speed / k == pytest.approx(1.0, abs=0.02)
+        assert speed / k == pytest.approx(1 + 2 * W**2 / 3, abs=3e-3)
+
+
+def test_recorder_keeps_only_snapshots(small):
+    b, H, M, psi, _ = small
+    times = check_times(1.0, 0.01, 11)
+    rec = Recorder(b, H, M, 1, snapshot_indices=(0, 5, 10))
+    CrankNicolson(H, M, 0.01).run(psi, times, rec.record)
+    out = rec.arrays()
+    assert out["t"].shape == (11,) and out["centroid_xyz"].shape == (11, 3)
+    assert out["density"].shape == (3, b.dof) and "states" not in out
+    assert np.allclose(out["snapshot_t"], [0.0, 0.5, 1.0])
+    assert np.max(np.abs(out["norm"] - 1)) < 1e-13
+
+
+def test_check_times():
+    assert np.allclose(check_times(2.0, 0.1, 5), [0, 0.5, 1, 1.5, 2])
+    with pytest.raises(EvolutionError, match="dt must be positive"):
+        check_times(1.0, 0.0)
+    with pytest.raises(EvolutionError, match="larger than t-end"):
+        check_times(1.0, 2.0)
+    with pytest.raises(EvolutionError, match="t-end must be positive"):
+        check_times(-1.0, 0.1)
+    with pytest.raises(EvolutionError, match="samples"):
+        check_times(1.0, 0.1, 1)
