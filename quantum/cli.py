@@ -21,7 +21,7 @@ __all__ = ["main", "build_parser", "SUBCOMMANDS"]
 
 PROG = "curvedspin"
 # sub-command name -> module in quantum.commands; the first is the default
-SUBCOMMANDS = {"eigs": "eigs", "surfaces": "surfaces"}
+SUBCOMMANDS = {"eigs": "eigs", "surfaces": "surfaces", "evolve": "evolve"}
 
 
 def build_parser() -> Parser:
