@@ -176,3 +176,24 @@ def test_check_times():
         check_times(-1.0, 0.1)
     with pytest.raises(EvolutionError, match="samples"):
         check_times(1.0, 0.1, 1)
+
+
+def test_memory_does_not_grow_with_samples(S2):
+    """Only the requested snapshots are kept: the traced peak of a run with 200 samples is
+    within a few state vectors of one with 10 (storing the states would add 190 of them)."""
+    import tracemalloc
+
+    b = grid_bundle(S2, 32)
+    H, M = assemble(b, 1)
+    psi = gaussian_packet(b, S2, 1, (1.2, 0.5), 0.3, 3.0, 0.3)
+    cn = CrankNicolson(H, M, 0.01)
+    peaks = []
+    for samples in (11, 201):
+        rec = Recorder(b, H, M, 1, snapshot_indices=(0, samples - 1))
+        tracemalloc.start()
+        cn.run(psi, check_times(2.0, 0.01, samples), rec.record)
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+        assert len(rec.snapshots) == 2 and not rec.states
+    state_bytes = psi.nbytes
+    assert peaks[1] - peaks[0] < 5 * state_bytes
