@@ -1,0 +1,186 @@
+"""``curvedspin classical``: a classical trajectory of the spinning particle.
+
+    curvedspin classical [--surface NAME --param KEY=VALUE ...] --spin S --at U V
+                         --heading ANGLE --speed V --t-end T [--samples N]
+                         [--form hamilton|papapetrou] [--integrator dop853|gauss] [--mass M]
+                         [--json] [--out FILE.npz] [--plot FILE.png] [--quiet]
+
+The motion is that of :mod:`classical.trajectory` (Hamilton's equations of the paper's (17), or
+the Papapetrou form m Dv/dt = −sKJv); --at is the start in the surface's coordinates
+(catalogue order), --heading the angle in radians from e_1 toward e_2, --speed |v|, and the
+output holds --samples equally spaced times from 0 to --t-end inclusive.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from functools import lru_cache
+from pathlib import Path
+
+from .common import (
+    PLOT_FORMATS,
+    UsageError,
+    add_surface_arguments,
+    atomic_write,
+    check_output,
+    positive_float,
+    progress,
+)
+
+FORMS = ("hamilton", "papapetrou")
+INTEGRATORS = ("dop853", "gauss")
+
+
+def _real(text: str) -> float:
+    """A finite real number; safe formulas such as ``pi/2`` are accepted."""
+    from classical.formula import FormulaError, parse_number
+
+    try:
+        return float(parse_number(text))
+    except FormulaError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _samples(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if n < 2:
+        raise argparse.ArgumentTypeError(f"must be at least 2, got {n}")
+    return n
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("classical", help="a classical trajectory (Hamilton or Papapetrou form)")
+    add_surface_arguments(p)
+    p.add_argument("--spin", type=_real, required=True,
+                   help="spin s (any real number; m Dv/dt = -s K J v)")
+    p.add_argument("--at", nargs=2, type=_real, required=True, metavar=("U", "V"),
+                   help="start point in the surface's coordinates (catalogue order)")
+    p.add_argument("--heading", type=_real, required=True,
+                   help="direction: radians from e_1 toward e_2 (use --heading=-pi/2 for "
+                   "negative formulas)")
+    p.add_argument("--speed", type=positive_float, required=True, help="|v| (> 0)")
+    p.add_argument("--t-end", type=positive_float, required=True, help="final time (> 0)")
+    p.add_argument("--samples", type=_samples, default=1001,
+                   help="equally spaced output times from 0 to t-end inclusive (default 1001)")
+    p.add_argument("--form", choices=FORMS, default="hamilton",
+                   help="equations of motion (default hamilton)")
+    p.add_argument("--integrator", choices=INTEGRATORS, default="dop853",
+                   help="dop853: adaptive, rtol 1e-12 (default); gauss: fixed-step "
+                   "Gauss-Legendre, symplectic, for long runs")
+    p.add_argument("--mass", type=positive_float, default=1.0, help="m (default 1)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--out", type=Path, help="write t, coords, xyz, velocity, energy, ... (.npz)")
+    p.add_argument("--plot", type=Path, help="draw the orbit on the surface (.png, .pdf, .svg)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run)
+
+
+@lru_cache(maxsize=8)
+def _surface(name: str, params: tuple[tuple[str, str], ...]):
+    """The catalogue surface, built once per (name, parameters) in a process: its symbolic
+    derivation and lambdified equations are cached on the Manifold."""
+    from classical.surfaces import make_surface
+
+    return make_surface(name, dict(params))
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from classical.trajectory import (
+        check_start,
+        initial_velocity,
+        integrate,
+        measure_period,
+        plot_trajectory,
+    )
+
+    check_output(args.out, (".npz",), "--out")
+    check_output(args.plot, PLOT_FORMATS, "--plot")
+    params = dict(args.param)
+    if len(params) != len(args.param):
+        raise UsageError("--param: a parameter is given twice")
+    M = _surface(args.surface, tuple(sorted(params.items())))
+    if M.dim != 2:
+        raise UsageError(f"surface {args.surface!r} is not two-dimensional")
+    start = check_start(M, args.at)
+    with progress(1000, args.quiet, f"{args.surface}: trajectory") as bar:
+        done = [0]
+
+        def advance(fraction: float) -> None:
+            n = int(1000 * fraction)
+            if n > done[0]:
+                bar.update(n - done[0])
+                done[0] = n
+
+        traj = integrate(M, start, initial_velocity(args.heading, args.speed), args.spin,
+                         args.t_end, samples=args.samples, form=args.form, mass=args.mass,
+                         method=args.integrator, callback=advance)
+    period = measure_period(traj)
+    if args.out is not None:
+        payload = dict(traj.arrays())
+        payload.update(surface=np.array(args.surface), spin=np.array(float(args.spin)),
+                       mass=np.array(float(args.mass)), form=np.array(args.form),
+                       period=np.array(period if period is not None else np.nan))
+
+        def write_npz(tmp: Path) -> None:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **payload)
+
+        atomic_write(args.out, write_npz)
+    if args.plot is not None:
+        atomic_write(args.plot, lambda tmp: plot_trajectory(traj, tmp))
+    info = summary(traj, args, period)
+    print(json.dumps(info) if args.json else format_summary(info))
+    return 0
+
+
+def summary(traj, args: argparse.Namespace, period: float | None) -> dict:
+    """The --json object (its keys are a contract for scripts)."""
+    M = traj.manifold
+    names = [str(c) for c in M.coords]
+    return {
+        "surface": args.surface, "params": M.params, "coords": names,
+        "spin": float(args.spin), "mass": float(args.mass), "form": traj.form,
+        "integrator": traj.method,
+        "start": {"coords": [float(x) for x in args.at], "heading": float(args.heading),
+                  "speed": float(args.speed),
+                  "xyz": [float(x) for x in traj.xyz[0]]},
+        "t_end": float(traj.t[-1]), "samples": len(traj.t),
+        "energy": float(traj.energy[0]), "energy_drift": traj.energy_drift,
+        "final": {"t": float(traj.t[-1]), "coords": [float(x) for x in traj.coords[-1]],
+                  "xyz": [float(x) for x in traj.xyz[-1]],
+                  "velocity": [float(x) for x in traj.velocity[-1]]},
+        "period": period, "closed": period is not None,
+        "chart_switches": traj.chart_switches, "evaluations": traj.nfev,
+    }
+
+
+def format_summary(info: dict) -> str:
+    """The human-readable report."""
+    pars = ", ".join(f"{k}={v:g}" if not isinstance(v, str) else f"{k}={v}"
+                     for k, v in info["params"].items())
+    names = info["coords"]
+
+    def point(values: list[float]) -> str:
+        return ", ".join(f"{n} = {x:.10g}" for n, x in zip(names, values, strict=True))
+
+    lines = [f"{info['surface']} ({pars}): s = {info['spin']:g}, m = {info['mass']:g}, "
+             f"|v| = {info['start']['speed']:g}, form {info['form']}, "
+             f"integrator {info['integrator']}",
+             f"start  {point(info['start']['coords'])}, heading {info['start']['heading']:g}",
+             f"t = 0 .. {info['t_end']:g} ({info['samples']} samples), "
+             f"{info['chart_switches']} chart switches, {info['evaluations']} evaluations",
+             f"energy {info['energy']:.12g}, max relative drift {info['energy_drift']:.2e}",
+             f"final  {point(info['final']['coords'])}; xyz = ("
+             + ", ".join(f"{x:.10g}" for x in info["final"]["xyz"]) + ")"]
+    if info["period"] is not None:
+        lines.append(f"closed orbit: period {info['period']:.12g}")
+    else:
+        lines.append("no return to the starting state within t-end")
+    return "\n".join(lines)
+
