@@ -21,7 +21,8 @@ __all__ = ["main", "build_parser", "SUBCOMMANDS"]
 
 PROG = "curvedspin"
 # sub-command name -> module in quantum.commands; the first is the default
-SUBCOMMANDS = {"eigs": "eigs", "surfaces": "surfaces", "evolve": "evolve"}
+SUBCOMMANDS = {"eigs": "eigs", "surfaces": "surfaces", "evolve": "evolve",
+               "classical": "classical"}
 
 
 def build_parser() -> Parser:
