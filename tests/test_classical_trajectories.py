@@ -1,8 +1,10 @@
 """Trajectories: the two forms against each other and against exact results.
 
 Tolerances: the integrator runs at rtol = atol = 1e-12 (DOP853) unless stated; its global
-error after N orbits is ~N × 1e-11 in position, so the 1e-8 of the acceptance criteria has a
-wide margin while a wrong sign, factor or chart transfer (errors O(1) or O(step)) cannot pass.
+error grows roughly linearly, ~5e-11 in position per orbit (measured: the two forms differ by
+2e-9 on the sphere after ~40 orbits, 3e-10 on the spheroid and the torus), so the 1e-8 of the
+acceptance criteria holds with a margin ≥ 4 while a wrong sign, factor or chart transfer
+(errors O(1) or O(step)) cannot pass.
 """
 
 from __future__ import annotations
