@@ -64,7 +64,8 @@ def spheroid(a: float = 1.0, c: float = 0.5) -> Manifold:
     A, C = _number(a), _number(c)
     X = [A * sp.sin(th) * sp.cos(ph), A * sp.sin(th) * sp.sin(ph), C * sp.cos(th)]
     return Manifold([th, ph], embedding=X, domain=[(0.0, math.pi), (0.0, 2 * math.pi)],
-                    periodic=[False, True], name="spheroid", params={"a": a, "c": c})
+                    periodic=[False, True], name="spheroid",
+                    params={"a": float(a), "c": float(c)})
 
 
 def torus(R: float = 2.0, r: float = 1.0) -> Manifold:
@@ -83,22 +84,24 @@ def torus(R: float = 2.0, r: float = 1.0) -> Manifold:
     rho = RR + rr * sp.cos(th)
     X = [rho * sp.cos(ph), rho * sp.sin(ph), rr * sp.sin(th)]
     return Manifold([th, ph], embedding=X, domain=[(0.0, 2 * math.pi), (0.0, 2 * math.pi)],
-                    periodic=[True, True], name="torus", params={"R": R, "r": r})
+                    periodic=[True, True], name="torus", params={"R": float(R), "r": float(r)})
 
 
 _PROFILE_TOL = 1e-9
 
 
-def revolution(rho: str = "sin(t)", z: str = "-cos(t)", tmin: float = 0.0,
+def revolution(rho: str = "sin(t)", z: str = "cos(t)", tmin: float = 0.0,
                tmax: float = math.pi) -> Manifold:
     """A surface of revolution X = (ρ(t) cosφ, ρ(t) sinφ, z(t)), t ∈ (tmin, tmax).
 
     ``rho`` and ``z`` are formulas in t (parsed safely). An end where ρ vanishes is a pole
     (ρ must be positive inside). The profile is periodic in t when it closes up smoothly
     (ρ, z and their first derivatives equal at both ends): a torus-like surface.
-    Coordinates (t, φ); e_1 ∥ ∂_t, e_2 ∥ ∂_φ; the normal e_1 × e_2 points to the left of the
-    profile curve (ż, −ρ̇)/|·|… i.e. outward when the profile runs from the south to the
-    north pole with ρ > 0 (z increasing), inward when it runs north to south.
+    Coordinates (t, φ); e_1 ∥ ∂_t, e_2 ∥ ∂_φ; the normal e_1 × e_2 is ∝ (−ż cosφ, −ż sinφ, ρ̇):
+    outward when the profile runs from the north pole to the south pole (z decreasing, as
+    in the default ρ = sin t, z = cos t, which is the unit sphere in (θ, φ)), inward when it
+    runs south to north; on a closed profile traversed counter-clockwise in the (ρ, z)
+    half-plane it points inward (like the torus).
     """
     t, ph = sp.symbols("t phi", real=True)
     try:
@@ -202,7 +205,7 @@ SURFACES: dict[str, SurfaceSpec] = {
     "torus": SurfaceSpec(torus, ("theta", "phi"), {"R": 2.0, "r": 1.0},
                          "X = ((R + r cosθ) cosφ, (R + r cosθ) sinφ, r sinθ), θ poloidal"),
     "revolution": SurfaceSpec(revolution, ("t", "phi"),
-                              {"rho": "sin(t)", "z": "-cos(t)", "tmin": 0.0, "tmax": math.pi},
+                              {"rho": "sin(t)", "z": "cos(t)", "tmin": 0.0, "tmax": math.pi},
                               "X = (rho(t) cosφ, rho(t) sinφ, z(t)), t in (tmin, tmax)"),
     "graph": SurfaceSpec(graph, ("x", "y"), {"h": "0.2*sin(x)*cos(y)", "Lx": 2 * math.pi,
                                              "Ly": 2 * math.pi},

@@ -95,3 +95,13 @@ def test_numeric_parameters_accept_safe_formulas():
     m = make_surface("revolution", {"rho": "2+cos(t)", "z": "sin(t)", "tmax": "2*pi"})
     assert m.periodic == (True, True)
     assert m.params["tmax"] == pytest.approx(2 * math.pi)
+
+
+def test_revolution_orientation_follows_the_profile_direction():
+    """Normal e_1 × e_2 ∝ (−ż cosφ, −ż sinφ, ρ̇): the default profile (north → south) is the
+    unit sphere with its outward normal; the reversed profile points inward."""
+    u = np.array([0.7]), np.array([0.3])
+    for z, sign in (("cos(t)", 1), ("-cos(t)", -1)):
+        m = make_surface("revolution", {"z": z})
+        E = m.frame_vectors_at(*u)[0]
+        assert np.allclose(np.cross(E[:, 0], E[:, 1]), sign * m.embed(*u)[0])
