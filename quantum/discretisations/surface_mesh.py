@@ -117,10 +117,9 @@ def mesh_surface(manifold: Manifold, resolution: int) -> SurfaceMesh:
     return SurfaceMesh(m.embed(coords[:, 0], coords[:, 1]), np.concatenate(F), coords)
 
 
-def _loop_parity(bundle: DiscreteBundle, mesh: SurfaceMesh, manifold: Manifold,
-                 loop: np.ndarray) -> int:
-    """Parity of the number of 2π turns of the lifted transport round a closed vertex loop,
-    measured in the coordinate frame (0: spinors periodic round it, 1: antiperiodic)."""
+def _coordinate_frame_angles(mesh: SurfaceMesh, manifold: Manifold) -> np.ndarray:
+    """β_v: the angle of the coordinate frame's e_1 in vertex v's intrinsic frame (the
+    circular mean over v's outgoing edges of intrinsic minus coordinate edge angles)."""
     phi, _ = _vertex_angles(mesh)
     tail, head = mesh.tails, mesh.heads
     u = mesh.coords
@@ -128,11 +127,14 @@ def _loop_parity(bundle: DiscreteBundle, mesh: SurfaceMesh, manifold: Manifold,
     d = mesh.vertices[head] - mesh.vertices[tail]
     gamma = np.arctan2(np.einsum("hk,hk->h", d, E[tail, :, 1]),
                        np.einsum("hk,hk->h", d, E[tail, :, 0]))
-    # β_v: the angle of the coordinate e_1 in v's intrinsic frame (circular mean)
     z = np.bincount(tail, weights=np.cos(phi - gamma), minlength=mesh.n_vertices) + 1j * \
         np.bincount(tail, weights=np.sin(phi - gamma), minlength=mesh.n_vertices)
-    beta = np.angle(z)
-    n = mesh.n_vertices
+    return np.angle(z)
+
+
+def _loop_parity(bundle: DiscreteBundle, beta: np.ndarray, loop: np.ndarray) -> int:
+    """Parity of the number of 2π turns of the lifted transport round a closed vertex loop,
+    measured in the coordinate frame (0: spinors periodic round it, 1: antiperiodic)."""
     key = {(int(a), int(b)): e for e, (a, b) in enumerate(bundle.edges)}
     total, reduced = 0.0, 0.0
     for a, b in zip(loop, np.roll(loop, -1), strict=True):
@@ -146,7 +148,6 @@ def _loop_parity(bundle: DiscreteBundle, mesh: SurfaceMesh, manifold: Manifold,
         total += rho
         coord = rho - beta[b] + beta[a]
         reduced += (coord + math.pi) % (2 * math.pi) - math.pi
-    del n
     return int(round((total - reduced) / (2 * math.pi))) % 2
 
 
@@ -186,13 +187,14 @@ def surface_mesh_bundle(manifold: Manifold, resolution: int,
     want = spin_structure or "pp"
     n1, n2 = mesh.shape
     idx = np.arange(n1 * n2).reshape(n1, n2)
+    beta = _coordinate_frame_angles(mesh, manifold)
     for axis, loop in ((0, idx[:, 0]), (1, idx[0, :])):
         target = 1 if want[axis] == "a" else 0
-        if _loop_parity(bundle, mesh, manifold, loop) != target:
+        if _loop_parity(bundle, beta, loop) != target:
             bundle = replace(bundle, angles=_flip_across_seam(bundle, mesh, axis))
     check_spin_structure(bundle)
     for axis, loop in ((0, idx[:, 0]), (1, idx[0, :])):
-        if _loop_parity(bundle, mesh, manifold, loop) != (1 if want[axis] == "a" else 0):
+        if _loop_parity(bundle, beta, loop) != (1 if want[axis] == "a" else 0):
             raise MeshError("could not set the spin structure on this mesh")
     bundle.info["spin_structure"] = want
     return bundle
