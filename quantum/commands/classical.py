@@ -26,6 +26,7 @@ from .common import (
     check_output,
     positive_float,
     progress,
+    save_npz,
 )
 
 FORMS = ("hamilton", "papapetrou")
@@ -127,11 +128,7 @@ def run(args: argparse.Namespace) -> int:
                        mass=np.array(float(args.mass)), form=np.array(args.form),
                        period=np.array(period if period is not None else np.nan))
 
-        def write_npz(tmp: Path) -> None:
-            with open(tmp, "wb") as fh:
-                np.savez(fh, **payload)
-
-        atomic_write(args.out, write_npz)
+        save_npz(args.out, payload)
     if args.plot is not None:
         atomic_write(args.plot, lambda tmp: plot_trajectory(traj, tmp))
     info = summary(traj, args, period)

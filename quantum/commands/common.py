@@ -14,7 +14,7 @@ from typing import NoReturn
 from classical.errors import CurvedspinError
 
 __all__ = ["UsageError", "Parser", "positive_float", "surface_param", "check_output",
-           "atomic_write", "progress", "add_surface_arguments", "PLOT_FORMATS"]
+           "atomic_write", "save_npz", "progress", "add_surface_arguments", "PLOT_FORMATS"]
 
 PLOT_FORMATS = (".png", ".pdf", ".svg")
 
@@ -83,6 +83,17 @@ def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def save_npz(path: Path, arrays: dict) -> None:
+    """np.savez of ``arrays`` to ``path``, atomically (see :func:`atomic_write`)."""
+    import numpy as np
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:   # a file object: savez must not append ".npz"
+            np.savez(fh, **arrays)
+
+    atomic_write(path, write)
 
 
 @contextmanager

@@ -19,6 +19,7 @@ from .common import (
     check_output,
     positive_float,
     progress,
+    save_npz,
 )
 
 
@@ -72,11 +73,7 @@ def run(args: argparse.Namespace) -> int:
         if "m" in res.info:
             payload["m"] = res.info["m"]
 
-        def write_npz(tmp: Path) -> None:
-            with open(tmp, "wb") as fh:
-                np.savez(fh, **payload)
-
-        atomic_write(args.out, write_npz)
+        save_npz(args.out, payload)
     if args.plot is not None:
         from quantum.plotting import plot_spectrum
 

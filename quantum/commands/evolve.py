@@ -26,6 +26,7 @@ from .common import (
     atomic_write,
     check_output,
     positive_float,
+    save_npz,
 )
 
 MOVIE_FORMATS = (".gif", ".mp4")
@@ -137,11 +138,7 @@ def run(args: argparse.Namespace) -> int:
     result["timings"]["total_s"] = time.perf_counter() - t0
     data = result["data"]
     if args.out is not None:
-        def write_npz(tmp: Path) -> None:
-            with open(tmp, "wb") as fh:
-                np.savez(fh, **data)
-
-        atomic_write(args.out, write_npz)
+        save_npz(args.out, data)
     if args.plot is not None:
         atomic_write(args.plot, lambda tmp: _plot(data, tmp, result["title"]))
     if args.movie is not None:
