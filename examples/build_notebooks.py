@@ -1,0 +1,575 @@
+"""Write the example notebooks (``python examples/build_notebooks.py``).
+
+The notebooks are generated from the cell texts below, stored without outputs, so that they
+diff cleanly and the test suite (``tests/test_notebooks.py``) can check that the files in the
+repository are exactly what this script writes. Edit the cells here, then rerun the script.
+
+Every notebook starts with the same setup cell: ``CURVEDSPIN_FAST=1`` selects small
+resolutions (the test suite sets it), ``CURVEDSPIN_FIGURES`` the directory the figures are
+written to (default ``figures/`` beside the notebook, which is git-ignored).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import nbformat
+from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+
+HERE = Path(__file__).resolve().parent
+
+SETUP = '''\
+# CURVEDSPIN_FAST=1 (the test suite sets it) selects small resolutions: the same physics,
+# coarser numbers. Without it the notebook runs at the resolutions of the published figures.
+FAST = os.environ.get("CURVEDSPIN_FAST", "0") not in ("", "0")
+FIGURES = Path(os.environ.get("CURVEDSPIN_FIGURES", "figures"))
+FIGURES.mkdir(parents=True, exist_ok=True)
+np.set_printoptions(precision=6, suppress=False)
+
+
+def save(fig, name):
+    """Write the figure to FIGURES/name (PNG)."""
+    fig.savefig(FIGURES / name, dpi=110, bbox_inches="tight")
+    print("wrote", FIGURES / name)
+'''
+
+
+def header(stdlib: tuple[str, ...] = (), local: tuple[str, ...] = ()) -> str:
+    """The first code cell: the imports (isort order, as ruff checks it), then SETUP."""
+    def order(lines):
+        return sorted(lines, key=lambda s: (s.startswith("from"), s.split()[1]))
+
+    std = order(("import os", "from pathlib import Path", *stdlib))
+    third = ["import matplotlib.pyplot as plt", "import numpy as np"]
+    blocks = [std, third] + ([order(local)] if local else [])
+    return "\n\n".join("\n".join(b) for b in blocks) + "\n\n" + SETUP + "\n"
+
+
+# ------------------------------------------------------------------------------------- 01
+NB01 = [
+    ("md", r"""
+# 01 — The spectrum on the sphere
+
+A *tangent rigid body* (Turakulov) of spin weight $s$ moving on a Riemannian surface is
+quantised by replacing the momentum with the covariant momentum
+
+$$\hat P_i = -i\partial_i + e_i^a\gamma_{abc}\hat S^{bc}, \qquad
+\hat H = g^{ij}\hat P_i\hat P_j .$$
+
+On a surface the spin couples only through the Levi-Civita connection one-form $\omega$
+($d\omega = K\,\theta^1\wedge\theta^2$): $\hat P = -i\hbar D$ with $D = d - is\omega$, and
+curvedspin solves $\hat H = \frac{\hbar^2}{2m}D^*D$ (the self-adjoint ordering). The spin is a
+charge $s$ in the "magnetic field" $B = K$ of the Gaussian curvature.
+
+On the unit sphere ($K = 1$, $\omega = -\cos\theta\,d\phi$) the eigenfunctions are the
+spin-weighted spherical harmonics ${}_sY_{lm}$ and, with $\hbar = m = R = 1$,
+
+$$E_l = \tfrac12\bigl(l(l+1) - s^2\bigr), \qquad l = |s|, |s|+1, \dots, \qquad
+\text{multiplicity } 2l+1 .$$
+
+This notebook checks the three discretisations against that formula: the spectral `axisym`
+method (exact up to rounding), and the finite-volume `grid` and the triangle `mesh`, which
+converge at second order in the spacing $h$.
+"""),
+    ("code", header(local=("from classical.surfaces import sphere",
+                           "from quantum import solve_spectrum",
+                           "from quantum.exact import sphere_levels")) + '''
+S2 = sphere(1.0)          # built once: the symbolic geometry is derived here
+'''),
+    ("md", r"""
+## Levels and multiplicities
+
+`solve_spectrum` groups the computed eigenvalues into multiplets. For each spin we compare
+$2E$ with $l(l+1) - s^2$ and the multiplet size with $2l + 1$. Half-integer $s$ is a spinor:
+it is antiperiodic in $\phi$ in the frame $(e_\theta, e_\phi)$, so its azimuthal numbers are
+$m \in s + \mathbb Z$ and $l$ is half-integer too.
+"""),
+    ("code", '''
+spins = ["0", "1/2", "1", "2", "3"]
+spectra = {s: solve_spectrum(S2, spin=s, k=40) for s in spins}   # method "auto" -> axisym
+for s, res in spectra.items():
+    exact = sphere_levels(res.spin, len(res.multiplets) - 1)
+    print(f"s = {s:>3}  ({res.method})")
+    for mult, lev in zip(res.multiplets, exact, strict=False):
+        print(f"   l = {str(lev.l):>4}   2E = {2 * mult.energy:10.6f}   "
+              f"l(l+1) - s^2 = {float(2 * lev.energy):7.3f}   "
+              f"multiplicity {mult.multiplicity:2d} (2l+1 = {lev.multiplicity})")
+        assert mult.multiplicity == lev.multiplicity
+        assert abs(mult.energy - lev.energy) <= 1e-12 * max(1.0, lev.energy)
+'''),
+    ("md", r"""
+The ground level $l = |s|$ has $E = |s|/2$ and $2|s| + 1$ states: the lowest Landau level of
+a charge $s$ in the uniform field $B = K = 1$, whose degeneracy is the number of flux quanta
+$\frac{1}{2\pi}\int |s|K\,dA = 2|s|$ plus one (Riemann–Roch on the sphere). The spectrum is
+even in $s$:
+"""),
+    ("code", '''
+minus = solve_spectrum(S2, spin=-2, k=40)
+print("max |E(s=-2) - E(s=2)| =", np.max(np.abs(minus.eigenvalues - spectra["2"].eigenvalues)))
+assert np.allclose(minus.eigenvalues, spectra["2"].eigenvalues, rtol=1e-13, atol=1e-13)
+
+fig, ax = plt.subplots(figsize=(7, 4.5))
+for i, (s, res) in enumerate(spectra.items()):
+    sv = float(res.spin)
+    ls = np.array([float(sv) + n for n in range(len(res.multiplets))])
+    ll = np.linspace(abs(sv), ls[-1], 200)
+    ax.plot(ll, ll * (ll + 1) - sv**2, color=f"C{i}", lw=0.8)
+    ax.plot(ls, [2 * m.energy for m in res.multiplets], "o", color=f"C{i}", label=f"s = {s}")
+    for x, m in zip(ls[:3], res.multiplets[:3], strict=False):
+        ax.annotate(str(m.multiplicity), (x, 2 * m.energy), textcoords="offset points",
+                    xytext=(4, -10), fontsize=7, color=f"C{i}")
+ax.set_xlabel("l")
+ax.set_ylabel("2E  (lines: l(l+1) - s²)")
+ax.set_title("Unit sphere: axisym levels (dots, with multiplicities) and the exact formula")
+ax.legend()
+save(fig, "01_levels.png")
+'''),
+    ("md", r"""
+## Convergence of the grid and the mesh
+
+The grid is a finite-volume discretisation on the $(\theta, \phi)$ chart, the mesh a cotan
+Laplacian with Levi-Civita transports on a subdivided icosahedron. Both are instances of one
+discrete spin bundle, $\langle\psi, \hat H\psi\rangle = \frac{\hbar^2}{2m}\sum_{ij} w_{ij}
+|\psi_i - e^{is\rho_{ij}}\psi_j|^2$, and both should converge at order 2 in the spacing
+$h \propto \mathrm{dof}^{-1/2}$. We take $s = 1$ and the 15 lowest states ($l = 1, 2, 3$),
+and fit the slope of $\log(\text{max relative error})$ against $\log h$.
+"""),
+    ("code", '''
+ladders = {"grid": (16, 32, 48) if FAST else (12, 24, 48, 96),
+           "mesh": (2, 3, 4) if FAST else (2, 3, 4, 5)}
+conv = {}
+for method, ladder in ladders.items():
+    rows = []
+    for n in ladder:
+        res = solve_spectrum(S2, spin=1, method=method, resolution=n, k=15)
+        h = np.sqrt(4 * np.pi / res.dof)         # mean node spacing on the unit sphere
+        rows.append((res.dof, h, float(np.max(res.relative_error))))
+    dof, h, err = map(np.array, zip(*rows, strict=True))
+    slope = np.polyfit(np.log(h), np.log(err), 1)[0]
+    conv[method] = (dof, h, err, slope)
+    print(f"{method}: dof {dof.tolist()}  max rel. error {np.round(err, 6).tolist()}  "
+          f"order {slope:.3f}")
+    assert 1.7 < slope < 2.3, "second-order convergence expected"
+
+fig, ax = plt.subplots(figsize=(6, 4.5))
+for method, (_dof, h, err, slope) in conv.items():
+    ax.loglog(h, err, "o-", label=f"{method}: slope {slope:.2f}")
+ref = conv["mesh"][1]
+ax.loglog(ref, 0.5 * conv["mesh"][2][0] * (ref / ref[0]) ** 2, "k--", lw=0.8, label="h²")
+ax.set_xlabel("h = (4π / dof)^½")
+ax.set_ylabel("max relative error, 15 lowest levels")
+ax.set_title("s = 1 on the unit sphere")
+ax.legend()
+save(fig, "01_convergence.png")
+'''),
+    ("md", r"""
+The error grows like $l^4h^2$ along the spectrum, so higher levels need finer resolutions.
+
+## The axisymmetric method at machine precision
+
+On a surface of revolution $\psi = f(t)e^{im\phi}$ reduces $\hat H$ exactly to one radial
+problem per azimuthal number $m$; `axisym` solves each with a Jacobi-polynomial Galerkin basis
+that has the pole behaviour $f \sim r^{|m \mp s|}$ built in. On the sphere this basis contains
+the exact eigenfunctions, and the 40 lowest levels come out to a few units of the machine
+epsilon:
+"""),
+    ("code", '''
+fig, ax = plt.subplots(figsize=(7, 4))
+worst = 0.0
+for i, (s, res) in enumerate(spectra.items()):
+    err = res.relative_error
+    worst = max(worst, float(np.max(err)))
+    ax.semilogy(np.arange(len(err)), np.maximum(err, 1e-17), ".", color=f"C{i}",
+                label=f"s = {s}")
+ax.axhline(np.finfo(float).eps, color="k", lw=0.8, ls="--", label="machine epsilon")
+ax.set_xlabel("level index n")
+ax.set_ylabel("|E - E_exact| / E")
+ax.set_ylim(1e-17, 1e-12)
+ax.set_title("axisym on the unit sphere: 40 lowest levels (exact zeros on the bottom edge)")
+ax.legend(ncol=3, fontsize=8)
+save(fig, "01_axisym_precision.png")
+print(f"largest relative error of axisym over s = 0 ... 3: {worst:.2e}")
+assert worst < 1e-13
+'''),
+    ("md", r"""
+What to see: the multiplicities are exactly $2l + 1$, the grid and mesh errors fall by a
+factor 4 for each halving of $h$ (slope 2), and the spectral method sits at rounding level
+($\lesssim 10^{-14}$), which is why it serves as the reference for the other surfaces of
+revolution in notebook 02.
+"""),
+]
+
+# ------------------------------------------------------------------------------------- 02
+NB02 = [
+    ("md", r"""
+# 02 — Spheroids and the torus: curvature of both signs
+
+With $\hat P = -i\hbar D$, $D = d - is\omega$ and $d\omega = K\,\theta^1\wedge\theta^2$, a
+particle of spin weight $s$ is a charge $s$ in the magnetic field $B = K$. On a sphere the
+field is uniform; on a spheroid it varies but keeps its sign; on a torus of revolution
+($R = 2$, $r = 1$)
+
+$$K = \frac{\cos\theta}{r\,(R + r\cos\theta)}$$
+
+is positive on the outer half, negative on the inner half and zero on the top and bottom
+circles $\theta = \pm\pi/2$. Gauss–Bonnet fixes the total flux, $\int K\,dA = 2\pi\chi$:
+$4\pi$ for the spheroids, $0$ for the torus.
+
+The sign matters through a Weitzenböck identity for the line bundle of weight $s$,
+
+$$D^*D = 2\,\bar\partial_s^*\bar\partial_s + sK \quad (s > 0),$$
+
+so on a surface with $K > 0$ every level obeys $E \ge \frac{\hbar^2}{2m}|s|K_{\min}$, with
+equality for the $2|s|+1$ holomorphic states of the sphere (notebook 01). Where $K$ changes
+sign there is no such bound: the lowest states of a large spin gather where the field
+vanishes, and their energy grows more slowly than $|s|$ (like $|s|^{2/3}$ for a field that
+vanishes linearly across a curve). All levels below come from the `axisym` method
+($\hbar = m = 1$).
+"""),
+    ("code", header(stdlib=("from fractions import Fraction",),
+                    local=("from classical.surfaces import spheroid, torus",
+                           "from quantum import solve_spectrum")) + """
+surfaces = {"oblate spheroid (a = 1, c = 1/2)": spheroid(1.0, 0.5),
+            "prolate spheroid (a = 1, c = 2)": spheroid(1.0, 2.0),
+            "torus (R = 2, r = 1)": torus(2.0, 1.0)}
+curvature = {}
+for name, M in surfaces.items():
+    (t0, t1), _ = M.domain
+    n = 4000                                     # midpoint rule in t, exact in phi
+    t = t0 + (t1 - t0) * (np.arange(n) + 0.5) / n
+    K = np.asarray(M.gaussian_curvature_at(t, 0 * t), float)
+    dA = np.asarray(M.volume_element_at(t, 0 * t), float) * (t1 - t0) / n * 2 * np.pi
+    curvature[name] = (t, K)
+    chi = np.sum(K * dA) / (2 * np.pi)
+    print(f"{name:34s} K in [{K.min():+.4f}, {K.max():+.4f}]   "
+          f"(1/2pi) int K dA = {chi:+.6f}")
+    assert abs(chi - (0 if "torus" in name else 2)) < 1e-6      # Gauss-Bonnet
+"""),
+    ("md", r"""
+## Spectra against the spin
+
+The lowest eight levels for $s = 0, \tfrac12, 1, \dots, 4$ (half-integer spin on the torus
+in its default spin structure "pp"). The dashed line is the sphere's ground level
+$E_0 = |s|/2$ for comparison.
+"""),
+    ("code", """
+spins = [Fraction(n, 2) for n in range(0, 9)]
+levels = {name: np.array([solve_spectrum(M, spin=s, k=8).eigenvalues for s in spins])
+          for name, M in surfaces.items()}
+
+fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+x = np.array([float(s) for s in spins])
+for ax, (name, E) in zip(axes, levels.items(), strict=True):
+    ax.plot(np.repeat(x, E.shape[1]), E.ravel(), "o", ms=3)
+    ax.plot(x, x / 2, "k--", lw=0.8, label="sphere: |s|/2")
+    Kmin = curvature[name][1].min()
+    if Kmin > 0:
+        ax.plot(x, x * Kmin / 2, "k:", lw=1, label="bound |s| K_min / 2")
+    ax.set_title(name, fontsize=10)
+    ax.set_xlabel("s")
+    ax.set_ylim(bottom=-0.05 * E.max())
+    ax.legend(fontsize=8)
+axes[0].set_ylabel("E (8 lowest levels)")
+save(fig, "02_spectra_vs_s.png")
+for name, E in levels.items():
+    print(f"{name:34s} E_0(s) = {np.round(E[:, 0], 4).tolist()}")
+"""),
+    ("md", r"""
+## Large spin: where the sign of $K$ shows
+
+For the spheroids $E_0/|s|$ stays above $K_{\min}/2$ (the Weitzenböck bound) and approaches
+it as $s$ grows: the ground state settles where the field is weakest — the poles of the oblate
+spheroid, the equator of the prolate one — and $E_0 - |s|K_{\min}/2$ tends to a constant (the
+zero-point energy of the field's variation about its minimum). On the torus $K_{\min} < 0$,
+$E_0/|s|$ keeps falling, and $E_0/|s|^{2/3}$ levels off instead. (The local exponent
+$d\log E_0/d\log s$ alone does not separate the two cases at these spins: the oblate
+spheroid's constant is large, so its exponent is still well below 1.)
+"""),
+    ("code", """
+big = [1, 2, 4, 8] if FAST else [1, 2, 4, 8, 16, 32]
+E0 = {name: np.array([solve_spectrum(M, spin=s, k=2).eigenvalues[0] for s in big])
+      for name, M in surfaces.items()}
+sb = np.array(big, float)
+fig, ax = plt.subplots(figsize=(6.5, 4.5))
+for i, (name, E) in enumerate(E0.items()):
+    ax.loglog(sb, E / sb, "o-", color=f"C{i}", label=name)
+    Kmin = curvature[name][1].min()
+    if Kmin > 0:
+        ax.axhline(Kmin / 2, color=f"C{i}", ls=":", lw=1)
+        assert np.all(E >= sb * Kmin / 2 * (1 - 1e-9)), "Weitzenbock bound violated"
+    print(f"{name}\\n   E_0/s         = {np.round(E / sb, 4).tolist()}   "
+          f"K_min/2 = {Kmin / 2:+.4f}")
+    if Kmin > 0:
+        print(f"   E_0 - sK_min/2 = {np.round(E - sb * Kmin / 2, 4).tolist()}")
+    else:
+        print(f"   E_0 / s^(2/3) = {np.round(E / sb ** (2 / 3), 4).tolist()}")
+ax.loglog(sb, 0.17 * sb ** (-1 / 3), "k--", lw=0.8, label="0.17 s^(-1/3)")
+ax.set_xlabel("s")
+ax.set_ylabel("E_0 / s   (dotted: K_min / 2)")
+ax.legend(fontsize=8)
+save(fig, "02_ground_level_large_s.png")
+tor = E0["torus (R = 2, r = 1)"] / sb ** (2 / 3)
+assert abs(tor[-1] / tor[-2] - 1) < 0.1, "E_0 ∝ s^(2/3) on the torus at large s"
+"""),
+    ("md", r"""
+## Eigenmodes on the surface
+
+$|\psi_0|^2$ of the ground state for $s = 8$ (top), and its $\phi$-average against the
+chart coordinate together with $K$ (bottom). The eigenfunctions are $f(t)e^{im\phi}$, so
+each density is axially symmetric; degenerate partners ($m \leftrightarrow -m$) sit on the
+mirror images — the two poles of the oblate spheroid, the two zero-curvature circles of the
+torus.
+"""),
+    ("code", """
+s_mode = 8
+nt, nphi = 48, 96                    # the grid on which solve_spectrum samples axisym modes
+fig = plt.figure(figsize=(14, 8))
+for i, (name, M) in enumerate(surfaces.items()):
+    res = solve_spectrum(M, spin=s_mode, k=2)
+    xyz = res.xyz.reshape(nt, nphi, 3)
+    dens = (np.abs(res.eigenvectors[:, 0]) ** 2).reshape(nt, nphi)
+    X, D = np.concatenate([xyz, xyz[:, :1]], axis=1), np.concatenate([dens, dens[:, :1]], 1)
+    ax = fig.add_subplot(2, 3, i + 1, projection="3d")
+    ax.plot_surface(X[..., 0], X[..., 1], X[..., 2], facecolors=plt.cm.viridis(D / D.max()),
+                    rstride=1, cstride=1, linewidth=0, antialiased=False, shade=False)
+    ax.set_box_aspect(np.ptp(xyz.reshape(-1, 3), axis=0))
+    top = xyz.reshape(-1, 3)[np.argmax(dens)][2] >= 0
+    ax.view_init(elev=30 if top else -30)        # look at the side where the mode sits
+    ax.set_axis_off()
+    ax.set_title(f"{name}\\ns = {s_mode}, E_0 = {res.eigenvalues[0]:.5f}, m = "
+                 f"{res.info['m'][0]:g}", fontsize=9)
+    (t0, t1), _ = M.domain
+    tt = t0 + (t1 - t0) * (np.arange(nt) + 0.5) / nt
+    prof = dens.mean(axis=1)
+    ax2 = fig.add_subplot(2, 3, i + 4)
+    ax2.plot(tt, prof / prof.max(), label="|ψ_0|² (φ-average)")
+    t, K = curvature[name]
+    ax2.plot(t, K / np.abs(K).max(), "k--", lw=0.8, label="K / max|K|")
+    ax2.axhline(0, color="0.7", lw=0.5)
+    ax2.set_xlabel(str(M.coords[0]))
+    ax2.legend(fontsize=8)
+    peak = tt[np.argmax(prof)]
+    where = {"oblate": min(peak, np.pi - peak),          # distance to a pole
+             "prolate": abs(peak - np.pi / 2),           # distance to the equator
+             "torus": abs(abs(np.angle(np.exp(1j * peak))) - np.pi / 2)}   # to K = 0
+    key = name.split()[0]
+    print(f"{name:34s} density peak at {M.coords[0]} = {peak:.3f}: "
+          f"{where[key]:.3f} from where |K| is smallest")
+    assert where[key] < 0.35
+save(fig, "02_eigenmodes.png")
+"""),
+    ("md", r"""
+What to see: on positively curved surfaces the spectrum climbs linearly in $|s|$ with slope
+between $K_{\min}/2$ and $K_{\max}/2$ (the sphere's $1/2$ lies in between for both
+spheroids), and large-spin ground states sit at the curvature minimum. On the torus the
+field changes sign; the ground states are pinned to the circles $K = 0$, come in degenerate
+pairs, and their energy grows sub-linearly. Notebook 03 shows the classical counterpart: the
+gyration of a charge in the field $K$ and its drift along the level lines of $K$.
+"""),
+]
+
+# ------------------------------------------------------------------------------------- 03
+NB03 = [
+    ("md", r"""
+# 03 — Classical orbits: geodesics and spinning particles
+
+The classical tangent rigid body has the Hamiltonian (17) of the paper,
+
+$$H = \frac{1}{2m}\,\delta^{ab}\,(p_a - \gamma_{acd}S^{cd})(p_b - \gamma_{bcd}S^{cd}),$$
+
+and its Hamilton equations coincide with Papapetrou's,
+$m\,\frac{D\dot x^a}{dt} = R^a{}_{bcd}\,\dot x^b S^{cd}$, $\frac{DS_{ab}}{dt} = 0$. On a
+surface, with $S^{12} = s/2$, the force is that of a charge $s$ in the field $B = K$:
+
+$$m\,\frac{Dv}{dt} = -sK\,Jv, \qquad |v| \text{ conserved},$$
+
+($J$ the rotation by $+90^\circ$ in the tangent plane). The path has geodesic curvature
+$\kappa_g = -sK/(m|v|)$. On the unit sphere that makes every orbit a circle of angular
+radius $\rho$ with
+
+$$\cot\rho = \frac{s}{m|v|}, \qquad T = \frac{2\pi m}{\sqrt{m^2|v|^2 + s^2}},$$
+
+turning clockwise (seen from outside, about $e_1\times e_2$) for $s > 0$; $s = 0$ gives
+the great circles. On the torus a small gyration (Larmor radius $r_L = m|v|/|sK|$) drifts
+along the level lines of $K$, like a charge in a weak field gradient:
+$v_d = \frac{m|v|^2}{2sK^2}\,J\nabla K$.
+"""),
+    ("code", header(stdlib=("import math",),
+                    local=("from classical.papapetrou import grad_curvature_drift, rotation_sense",
+                           "from classical.surfaces import sphere, torus",
+                           "from classical.trajectory import initial_velocity, integrate, "
+                           "measure_period")) + """
+S2 = sphere(1.0)
+"""),
+    ("md", r"""
+## Geodesics versus spinning particles on the sphere
+
+Start on the equator ($\theta = \pi/2$, $\phi = 0$) heading east (heading $\pi/2$ from
+$e_1 = e_\theta$) at $|v| = 1$ and integrate one period for several spins. The circle's
+centre $n$ is the mean position over a period, and $\rho$ the angle between $n$ and the
+points; the sense of rotation is the sign of $(x\times\dot x)\cdot n$.
+"""),
+    ("code", """
+speed = 1.0
+orbits = {}
+print("   s    rho (measured)   arccot(s/v)     T (measured)    2 pi/sqrt(v^2+s^2)   sense")
+for s in (0.0, 0.5, 1.0, 2.0, 4.0):
+    T = 2 * math.pi / math.sqrt(speed**2 + s**2)
+    n = 200 if FAST else 1000                        # samples per period
+    # a quarter period more than one turn, so that measure_period sees the return
+    tr = integrate(S2, [math.pi / 2, 0.0], initial_velocity(math.pi / 2, speed), s, 1.25 * T,
+                   samples=n + n // 4 + 1, form="hamilton")
+    X, V = tr.xyz[:n], tr.velocity_xyz[:n]            # one period, equally spaced
+    centre = X.mean(axis=0)
+    if np.linalg.norm(centre) < 1e-9:                 # a great circle: its pole
+        centre = np.cross(X[0], V[0])
+    centre /= np.linalg.norm(centre)
+    rho = float(np.mean(np.arccos(np.clip(X @ centre, -1, 1))))
+    sense = int(np.sign(np.mean(np.cross(X, V) @ centre)))
+    period = measure_period(tr)                       # first return in phase space
+    orbits[s] = tr
+    print(f"{s:4.1f}   {rho:.12f}   {math.atan2(speed, s):.12f}   {period:.12f}   "
+          f"{T:.12f}      {sense:+d}")
+    assert abs(rho - math.atan2(speed, s)) < 1e-9
+    assert abs(period - T) < 1e-9 * T
+    if s > 0:
+        # clockwise about the circle's centre seen from outside; the centre lies to the
+        # right of the heading (toward -J v) for s > 0
+        assert sense == -1 == rotation_sense(s)
+"""),
+    ("md", r"""
+For $s > 0$ the circle's centre is on the right of the initial heading and the particle
+turns clockwise about it (the library's `rotation_sense`); $s \to -s$ mirrors the orbit.
+The radius shrinks as the spin grows: $\rho \to m|v|/s$, the Larmor radius of the uniform
+field $K = 1$.
+"""),
+    ("code", """
+fig = plt.figure(figsize=(6.5, 6))
+ax = fig.add_subplot(projection="3d")
+u, v = np.meshgrid(np.linspace(0, np.pi, 40), np.linspace(0, 2 * np.pi, 80), indexing="ij")
+ax.plot_surface(np.sin(u) * np.cos(v), np.sin(u) * np.sin(v), np.cos(u), color="0.9",
+                alpha=0.3, linewidth=0)
+for i, (s, tr) in enumerate(orbits.items()):
+    ax.plot(*tr.xyz.T, color=f"C{i}", lw=1.5,
+            label=f"s = {s:g}: cot ρ = {s / speed:g}" if s else "s = 0: great circle")
+ax.scatter([1], [0], [0], color="k", s=20)
+ax.quiver(1, 0, 0, 0, 0.35, 0, color="k", lw=1)       # the initial heading (east)
+ax.set_box_aspect((1, 1, 1))
+ax.view_init(elev=10, azim=20)
+ax.set_title("unit sphere, |v| = 1, start on the equator heading east", fontsize=10)
+ax.legend(fontsize=8, loc="upper left")
+save(fig, "03_sphere_orbits.png")
+"""),
+    ("md", r"""
+## The curvature-gradient drift on the torus
+
+On the torus $R = 2$, $r = 1$ we start at $\theta_0 = 0.8$ (where $K > 0$) with $s = 1$ and a
+small speed, so that the Larmor radius is small compared with the scale of $K$. The guiding
+centre $x_{gc} = x - \frac{m}{sK}Jv$ removes the gyration; its $\phi$ advances at a steady
+rate that we compare with `grad_curvature_drift`. The formula is the small-$r_L$ limit, so
+the agreement improves like $r_L^2 \propto |v|^2$; reversing the spin reverses the drift.
+"""),
+    ("code", """
+T2 = torus(2.0, 1.0)
+R, r, theta0 = 2.0, 1.0, 0.8
+K0 = math.cos(theta0) / (r * (R + r * math.cos(theta0)))
+gyrations = 10 if FAST else 20
+
+
+def drift(s, speed):
+    period = 2 * math.pi / abs(s * K0)
+    tr = integrate(T2, [theta0, 0.0], initial_velocity(0.0, speed), s, gyrations * period,
+                   samples=40 * gyrations + 1, form="papapetrou")
+    th, ph = tr.coords.T
+    v1, v2 = tr.velocity.T
+    K = np.asarray(T2.gaussian_curvature_at(th, ph))
+    phi_gc = ph - v1 / (s * K) / (R + r * np.cos(th))        # x - (m/sK) J v, in (theta, phi)
+    theta_gc = th + v2 / (s * K) / r
+    rate = np.polyfit(tr.t, phi_gc, 1)[0]
+    tm = float(theta_gc.mean())
+    formula = grad_curvature_drift(T2, [tm, 0.0], s, speed)[1] / (R + r * math.cos(tm))
+    return tr, phi_gc, rate, formula
+
+
+runs = {}
+print("   s   |v|    r_L     d(phi_gc)/dt     formula        relative error")
+for s, speed in ((1.0, 0.02), (1.0, 0.04), (1.0, 0.08), (-1.0, 0.04)):
+    tr, phi_gc, rate, formula = drift(s, speed)
+    runs[(s, speed)] = (tr, phi_gc)
+    print(f"{s:+.0f}   {speed:.2f}   {speed / abs(s * K0):.3f}   {rate:+.6e}   {formula:+.6e}"
+          f"   {rate / formula - 1:+.4f}")
+    assert np.sign(rate) == np.sign(formula) == -np.sign(s)
+    if speed <= 0.04:
+        assert abs(rate / formula - 1) < 0.08
+"""),
+    ("md", r"""
+What to see: at $|v| = 0.02$ the measured drift agrees with the formula to about 1%, the
+error grows roughly fourfold per doubling of $|v|$ (the $r_L^2$ correction), and $s = -1$
+drifts the other way at exactly the same rate. For $s = 1$ at $\theta_0 = 0.8$ the drift is
+toward decreasing $\phi$. Notebook 05 launches a quantum packet on the same torus and
+follows its centroid against this guiding centre.
+"""),
+    ("code", """
+fig = plt.figure(figsize=(13, 5))
+ax = fig.add_subplot(1, 2, 1, projection="3d")
+uu, vv = np.meshgrid(np.linspace(0, 2 * np.pi, 50), np.linspace(0, 2 * np.pi, 100),
+                     indexing="ij")
+rr = R + r * np.cos(uu)
+ax.plot_surface(rr * np.cos(vv), rr * np.sin(vv), r * np.sin(uu), color="0.9", alpha=0.25,
+                linewidth=0)
+tr, _ = runs[(1.0, 0.08)]
+ax.plot(*tr.xyz.T, color="C3", lw=0.8, label="s = 1, |v| = 0.08")
+ax.set_box_aspect((1, 1, 0.35))
+ax.set_axis_off()
+ax.legend(fontsize=8)
+ax.set_title("gyration and drift on the torus R = 2, r = 1", fontsize=10)
+ax2 = fig.add_subplot(1, 2, 2)
+for i, ((s, speed), (tr, phi_gc)) in enumerate(runs.items()):
+    ax2.plot(tr.t, tr.coords[:, 1], color=f"C{i}", lw=0.5, alpha=0.6)
+    ax2.plot(tr.t, phi_gc, color=f"C{i}", lw=1.5, label=f"s = {s:+g}, |v| = {speed:g}")
+ax2.set_xlabel("t")
+ax2.set_ylabel("φ (thin) and guiding-centre φ (thick)")
+ax2.legend(fontsize=8)
+save(fig, "03_torus_drift.png")
+"""),
+]
+
+NOTEBOOKS = {
+    "01_sphere_spectrum": NB01,
+    "02_spheroids_and_torus": NB02,
+    "03_classical_orbits": NB03,
+}
+
+
+def build(cells: list[tuple[str, str]]) -> nbformat.NotebookNode:
+    """A notebook (no outputs) from (kind, source) pairs, kind "md" or "code"."""
+    nb = new_notebook()
+    nb.metadata = {"kernelspec": {"display_name": "Python 3", "language": "python",
+                                  "name": "python3"},
+                   "language_info": {"name": "python"}}
+    for kind, text in cells:
+        src = text.strip("\n")
+        cell = new_markdown_cell(src) if kind == "md" else new_code_cell(src)
+        cell.pop("id", None)          # ids would be random: keep the files reproducible
+        nb.cells.append(cell)
+    nb.nbformat, nb.nbformat_minor = 4, 4   # 4.4: the last minor version without cell ids
+    return nb
+
+
+def render(name: str) -> str:
+    """The file text of notebook ``name``."""
+    return nbformat.writes(build(NOTEBOOKS[name])) + "\n"
+
+
+def main(argv: list[str]) -> int:
+    names = argv or sorted(NOTEBOOKS)
+    for name in names:
+        path = HERE / f"{name}.ipynb"
+        path.write_text(render(name), encoding="utf-8")
+        print("wrote", path.relative_to(HERE.parent))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
