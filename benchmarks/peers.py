@@ -324,7 +324,7 @@ def one_run(tool: str, spin: int, mesh: Path, k: int, threads: str, timeout: flo
 FIELDS = ["tool", "spin", "vertices", "threads", "rep", "position", "status", "wall_s",
           "cpu_s", "import_s", "read_s", "assemble_s", "eigs_s", "maxrss_mib",
           "levels_complete"] + [f"err_l{l}" for l in range(7)] + ["lowest", "error",
-                                                                  "load1", "started_utc"]
+                                                                  "load1", "started_utc", "commit"]
 
 
 def loadavg() -> float:
@@ -333,7 +333,8 @@ def loadavg() -> float:
 
 def run_peers(args, paths: dict[int, Path], out: Path) -> list[dict]:
     rows: list[dict] = []
-    csv_path = out / "runs.csv"
+    csv_path = out / f"runs{'-' + args.tag if args.tag else ''}.csv"
+    commit = curvedspin_commit()
     n_tools = len(TOOLS)
     total = args.reps * len(args.threads) * len(paths) * n_tools
     done = 0
@@ -350,7 +351,7 @@ def run_peers(args, paths: dict[int, Path], out: Path) -> list[dict]:
                         row = one_run(tool, spin, mesh, args.k, threads, args.timeout)
                         row.update(tool=tool, spin=spin, vertices=row.get("vertices", n),
                                    threads=threads, rep=rep, position=pos, load1=load,
-                                   started_utc=started)
+                                   started_utc=started, commit=commit)
                         rows.append(row)
                         writer.writerow(row)
                         fh.flush()
@@ -362,6 +363,36 @@ def run_peers(args, paths: dict[int, Path], out: Path) -> list[dict]:
                               f"  rss {row['maxrss_mib']:7.0f} MiB  err(l=6) {err6:.2e}"
                               f"  load {load:.1f}", flush=True)
     csv_path.with_suffix(".csv.tmp").replace(csv_path)
+    return rows
+
+
+def curvedspin_commit() -> str:
+    """HEAD of the curvedspin checkout, '+dirty' if its library code has local changes
+    (several people work in one tree: the library measured may be ahead of HEAD)."""
+    git = ["git", "-C", str(HERE.parent)]
+    try:
+        head = subprocess.run(git + ["rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True).stdout.strip()
+        dirty = subprocess.run(git + ["status", "--porcelain", "--", "quantum", "classical"],
+                               capture_output=True, text=True).stdout.strip()
+    except OSError:
+        return ""
+    return head + ("+dirty" if dirty else "")
+
+
+def read_runs(out: Path) -> list[dict]:
+    """Every run recorded in out/runs*.csv (several invocations can share one table)."""
+    rows = []
+    for path in sorted(out.glob("runs*.csv")):
+        with open(path, newline="") as fh:
+            for r in csv.DictReader(fh):
+                for key, val in list(r.items()):
+                    if key in ("spin", "vertices", "rep", "position", "levels_complete"):
+                        r[key] = int(val) if val not in ("", None) else -1
+                    elif key not in ("tool", "threads", "status", "error", "started_utc",
+                                     "commit"):
+                        r[key] = float(val) if val not in ("", None) else float("nan")
+                rows.append(r)
     return rows
 
 
@@ -383,7 +414,9 @@ def summarise(rows: list[dict], out: Path) -> list[dict]:
         ok = [r for r in rs if r["status"] == "ok"]
         s = {"tool": tool, "spin": spin, "vertices": n, "threads": threads,
              "runs": len(rs), "ok": len(ok)}
-        for key in ("wall_s", "assemble_s", "eigs_s", "maxrss_mib", "cpu_s"):
+        for r in ok:
+            r["startup_s"] = r["wall_s"] - r["assemble_s"] - r["eigs_s"]
+        for key in ("wall_s", "startup_s", "assemble_s", "eigs_s", "maxrss_mib", "cpu_s"):
             med, lo, hi = _stats([r.get(key) for r in ok])
             s[key], s[key + "_min"], s[key + "_max"] = med, lo, hi
         s["err_l6"] = _stats([r.get("err_l6") for r in ok])[0]
@@ -438,9 +471,9 @@ def write_markdown(summary: list[dict], ratios: list[dict], out: Path, meta: dic
     lines = [f"Icospheres, k = {meta['k']} lowest eigenpairs, {meta['reps']} repetition(s), "
              f"medians (min–max). Whole process: from process start, OBJ file as input, to "
              f"{meta['k']} eigenpairs. err(l=6): relative error of the level-6 mean.", "",
-             "| tool | s | vertices | BLAS threads | whole process (s) | assembly (s) | "
-             "eigenpairs (s) | peak RSS (MiB) | err(l=6) |",
-             "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: |"]
+             "| tool | s | vertices | BLAS threads | whole process (s) | start-up, imports, "
+             "output (s) | read + assembly (s) | eigenpairs (s) | peak RSS (MiB) | err(l=6) |",
+             "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
     def cell(s: dict, key: str) -> str:
         return (f"{_fmt(s[key])} ({_fmt(s[key + '_min'])}–{_fmt(s[key + '_max'])})"
                 if s["ok"] > 1 else _fmt(s[key]))
@@ -448,10 +481,11 @@ def write_markdown(summary: list[dict], ratios: list[dict], out: Path, meta: dic
     for s in summary:
         if s["ok"] == 0:
             lines.append(f"| {s['tool']} | {s['spin']} | {s['vertices']:,} | {s['threads']} | "
-                         f"failed | | | | |")
+                         f"failed | | | | | |")
             continue
         lines.append(f"| {s['tool']} | {s['spin']} | {s['vertices']:,} | {s['threads']} | "
-                     f"{cell(s, 'wall_s')} | {cell(s, 'assemble_s')} | {cell(s, 'eigs_s')} | "
+                     f"{cell(s, 'wall_s')} | {_fmt(s['startup_s'], 2)} | {cell(s, 'assemble_s')} | "
+                     f"{cell(s, 'eigs_s')} | "
                      f"{_fmt(s['maxrss_mib'], 4)} | {_fmt(s['err_l6'])} |")
     table = "\n".join(lines)
     rl = ["| s | peer | vertices | BLAS threads | peer / curvedspin, whole process | "
@@ -711,6 +745,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="a Python with Dedalus 3, if not this one")
     p.add_argument("--no-peers", action="store_true", help="skip the icosphere comparison")
     p.add_argument("--no-axisym", action="store_true", help="skip the axisym/Dedalus part")
+    p.add_argument("--tag", default="", help="write runs-TAG.csv (tables and figure are made "
+                   "from every runs*.csv in the results directory)")
+    p.add_argument("--summarise-only", action="store_true",
+                   help="only rebuild the tables and the figure from the runs*.csv files")
     a = p.parse_args(argv)
     a.sizes = a.sizes or list(QUICK_SIZES if a.quick else DEFAULT_SIZES)
     a.reps = a.reps or (1 if a.quick else 3)
@@ -726,20 +764,31 @@ def main(argv: list[str] | None = None) -> int:
     print(json.dumps({k: meta[k] for k in ("date_utc", "Model name", "CPU(s)", "MemTotal_GiB",
                                            "versions", "load_start") if k in meta}), flush=True)
     t0 = time.perf_counter()
-    if not a.no_peers:
+    if not a.no_peers and not a.summarise_only:
         paths = write_icospheres(a.sizes, a.mesh_dir)
-        rows = run_peers(a, paths, out)
+        run_peers(a, paths, out)
+    if not a.no_peers or a.summarise_only:
+        rows = read_runs(out)
         summary = summarise(rows, out)
         ratios = ratio_rows(rows)
+        starts = sorted(r["started_utc"] for r in rows)
+        loads = [r["load1"] for r in rows]
+        meta["caption"] = (f"{meta.get('Model name', platform.processor())}, "
+                           f"{meta.get('CPU(s)', os.cpu_count())} CPUs, "
+                           f"{meta['MemTotal_GiB']} GiB; runs {starts[0]} – {starts[-1]}; "
+                           f"1-min load {min(loads):.1f}–{max(loads):.1f} "
+                           f"(median {statistics.median(loads):.1f})")
         print(write_markdown(summary, ratios, out, meta))
         print((out / "ratios.md").read_text())
         plot(summary, out, meta)
-    if not a.no_axisym:
+    if not a.no_axisym and not a.summarise_only:
         res = run_axisym(a, out)
         print(axisym_markdown(res))
     meta.update(load_end=os.getloadavg(), uptime_end=_uptime(),
                 duration_s=time.perf_counter() - t0)
-    (out / "machine.json").write_text(json.dumps(meta, indent=1) + "\n")
+    if not a.summarise_only:
+        name = f"machine{'-' + a.tag if a.tag else ''}.json"
+        (out / name).write_text(json.dumps(meta, indent=1) + "\n")
     return 0
 
 
