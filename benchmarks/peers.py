@@ -468,12 +468,13 @@ def _fmt(x: float, digits: int = 3) -> str:
 
 
 def write_markdown(summary: list[dict], ratios: list[dict], out: Path, meta: dict) -> str:
-    lines = [f"Icospheres, k = {meta['k']} lowest eigenpairs, {meta['reps']} repetition(s), "
+    lines = [f"Icospheres, k = {meta['k']} lowest eigenpairs; runs: successful repetitions, "
              f"medians (min–max). Whole process: from process start, OBJ file as input, to "
              f"{meta['k']} eigenpairs. err(l=6): relative error of the level-6 mean.", "",
-             "| tool | s | vertices | BLAS threads | whole process (s) | start-up, imports, "
-             "output (s) | read + assembly (s) | eigenpairs (s) | peak RSS (MiB) | err(l=6) |",
-             "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+             "| tool | s | vertices | BLAS threads | runs | whole process (s) | start-up, "
+             "imports, output (s) | read + assembly (s) | eigenpairs (s) | peak RSS (MiB) | "
+             "err(l=6) |",
+             "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     def cell(s: dict, key: str) -> str:
         return (f"{_fmt(s[key])} ({_fmt(s[key + '_min'])}–{_fmt(s[key + '_max'])})"
                 if s["ok"] > 1 else _fmt(s[key]))
@@ -481,11 +482,11 @@ def write_markdown(summary: list[dict], ratios: list[dict], out: Path, meta: dic
     for s in summary:
         if s["ok"] == 0:
             lines.append(f"| {s['tool']} | {s['spin']} | {s['vertices']:,} | {s['threads']} | "
-                         f"failed | | | | | |")
+                         f"{s['runs']} | failed | | | | | |")
             continue
         lines.append(f"| {s['tool']} | {s['spin']} | {s['vertices']:,} | {s['threads']} | "
-                     f"{cell(s, 'wall_s')} | {_fmt(s['startup_s'], 2)} | {cell(s, 'assemble_s')} | "
-                     f"{cell(s, 'eigs_s')} | "
+                     f"{s['ok']} | {cell(s, 'wall_s')} | {_fmt(s['startup_s'], 2)} | "
+                     f"{cell(s, 'assemble_s')} | {cell(s, 'eigs_s')} | "
                      f"{_fmt(s['maxrss_mib'], 4)} | {_fmt(s['err_l6'])} |")
     table = "\n".join(lines)
     rl = ["| s | peer | vertices | BLAS threads | peer / curvedspin, whole process | "
