@@ -10,6 +10,8 @@
   (relative, in the M norm) and long times are split into sub-steps of ≤ 200 terms each.
   λ_max is the smaller of the Gershgorin bound and 1.02 × the Lanczos estimate.
 
+* :class:`Krylov` — one state evolved in its shift-invert Krylov space (Rayleigh–Ritz), with a
+  rigorous a-posteriori error bound; the cost follows the state's spectral content, not λ_max.
 * :class:`EigenDecomposition` — exact on a bundle by its full (dense) eigen-decomposition
   (small bundles: reference solutions).
 * :class:`AxisymExact` — exact on a surface of revolution by the azimuthal-block eigenbasis
@@ -25,6 +27,7 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Callable
+from fractions import Fraction
 
 import numpy as np
 import scipy.sparse as sps
@@ -33,7 +36,8 @@ from scipy.special import jv
 
 from classical.errors import CurvedspinError
 
-__all__ = ["EvolutionError", "CrankNicolson", "Chebyshev", "EigenDecomposition", "AxisymExact",
+__all__ = ["EvolutionError", "CrankNicolson", "Chebyshev", "Krylov", "EigenDecomposition",
+           "AxisymExact",
            "check_times", "DENSE_LIMIT"]
 
 DENSE_LIMIT = 4000   # unknowns up to which EigenDecomposition diagonalises densely
@@ -179,6 +183,120 @@ class Chebyshev:
         return psi
 
 
+class Krylov:
+    """Rational (shift-invert) Krylov propagation of one state ψ₀, with an error bound.
+
+    The basis V_m (M-orthonormal) of K_m((H − σM)⁻¹M, ψ₀), σ < 0 below the spectrum, holds
+    ψ₀'s low-energy content first; Rayleigh–Ritz on it gives pairs (θ_j, x_j) and
+    ψ_m(t) = Σ_j c_j e^{−iθ_j t/ħ} x_j with ψ₀ = Σ_j c_j x_j exactly. The error e = ψ − ψ_m
+    obeys iħMė = He + r(t), r = Σ_j c_j e^{−iθ_j t/ħ} r_j, r_j = Hx_j − θ_j Mx_j, so
+
+        ‖ψ(t) − ψ_m(t)‖_M ≤ (t/ħ) Σ_j |c_j| ‖r_j‖_{M⁻¹}         (Duhamel),
+
+    a rigorous a-posteriori bound. The basis grows in blocks until the bound at ``t_max`` is
+    below ``tol``. Unlike Chebyshev, the cost does not grow with the stiffest mode (λ_max ∝
+    h⁻²), only with ψ₀'s spectral content: long runs on fine meshes (e.g. revivals) are
+    cheap. One LU of H − σM, m solves, O(N m²) orthogonalisation, N m complex numbers.
+    Only states in the basis can be propagated: ``propagate``/``run`` accept ψ₀ itself.
+    """
+
+    name = "krylov"
+
+    def __init__(self, H, M, psi0: np.ndarray, t_max: float, *, hbar: float = 1.0,
+                 tol: float = 1e-8, block: int = 40, max_dim: int = 3000,
+                 sigma: float | None = None) -> None:
+        from .spectrum import default_shift
+
+        if not (math.isfinite(t_max) and t_max >= 0):
+            raise EvolutionError(f"t_max must be a non-negative time, got {t_max:g}")
+        self.hbar, self.tol, self.t_max = float(hbar), float(tol), float(t_max)
+        H, M = sps.csr_matrix(H), sps.csr_matrix(M)
+        n = H.shape[0]
+        real = H.dtype.kind != "c" or not np.any(H.data.imag)
+        if real:
+            H, M = sps.csr_matrix(H.real), sps.csr_matrix(M.real)
+        self.sigma = default_shift(H, M) if sigma is None else float(sigma)
+        lu = spla.splu(sps.csc_matrix(H - self.sigma * M))
+        diag = not (M - sps.diags(M.diagonal())).count_nonzero()
+        m_diag = np.real(M.diagonal())
+
+        def solve(b: np.ndarray) -> np.ndarray:
+            if real:   # a real factor: solve the real and imaginary parts separately
+                return lu.solve(np.ascontiguousarray(b.real)) + 1j * lu.solve(
+                    np.ascontiguousarray(b.imag))
+            return lu.solve(b)
+
+        def minv_norm(r: np.ndarray) -> np.ndarray:      # ‖r_j‖_{M⁻¹}, columns
+            if diag:
+                return np.sqrt(np.sum(np.abs(r) ** 2 / m_diag[:, None], axis=0))
+            mlu = spla.splu(sps.csc_matrix(M, dtype=complex))
+            return np.sqrt(np.abs(np.einsum("ij,ij->j", r.conj(), mlu.solve(r))))
+
+        psi0 = np.asarray(psi0, dtype=complex)
+        nrm = math.sqrt(float(np.real(np.vdot(psi0, M @ psi0))))
+        if not nrm > 0:
+            raise EvolutionError("the Krylov propagator needs a nonzero initial state")
+        V = np.empty((n, min(max_dim, n)), dtype=complex)
+        V[:, 0] = psi0 / nrm
+        m, w = 1, V[:, 0]
+        self.bound = math.inf
+        while True:
+            target = min(m + block, V.shape[1])
+            while m < target:
+                w = solve(M @ w)
+                for _ in range(2):                     # classical Gram–Schmidt, twice
+                    w = w - V[:, :m] @ (V[:, :m].conj().T @ (M @ w))
+                beta = math.sqrt(max(float(np.real(np.vdot(w, M @ w))), 0.0))
+                if beta < 1e-13 * math.sqrt(n):        # an invariant subspace: exact
+                    break
+                w = w / beta
+                V[:, m] = w
+                m += 1
+            Vm = V[:, :m]
+            HV = H @ Vm
+            Hm = Vm.conj().T @ HV
+            theta, Y = np.linalg.eigh(0.5 * (Hm + Hm.conj().T))
+            X = Vm @ Y
+            R = HV @ Y - (M @ X) * theta
+            c = Y[0].conj() * nrm                      # ψ₀ = nrm·V e₁ = Σ c_j x_j
+            self.bound = self.t_max / self.hbar * float(np.sum(np.abs(c) * minv_norm(R)))
+            if self.bound <= self.tol * nrm or m < target or m >= V.shape[1]:
+                break
+        if self.bound > self.tol * nrm:
+            raise EvolutionError(f"the Krylov basis reached {m} vectors with an error bound "
+                                 f"{self.bound / nrm:.2g} > tol {self.tol:g} at t = "
+                                 f"{self.t_max:g}: shorten t_max, loosen tol or raise max_dim")
+        self.dim, self.theta, self.c, self._X = m, theta, c, X
+        self._psi0 = psi0
+
+    @property
+    def weights(self) -> np.ndarray:
+        """|c_j|²: ψ₀'s weight on each Ritz vector (sums to ‖ψ₀‖²_M)."""
+        return np.abs(self.c) ** 2
+
+    def autocorrelation(self, t: float) -> complex:
+        """⟨ψ₀, Mψ(t)⟩ = Σ_j |c_j|² e^{−iθ_j t/ħ} (error ≤ ‖ψ₀‖·bound)."""
+        return complex(np.sum(self.weights * np.exp(-1j * self.theta * float(t) / self.hbar)))
+
+    def propagate(self, psi: np.ndarray, t: float) -> np.ndarray:
+        if psi is not self._psi0 and not np.array_equal(psi, self._psi0):
+            raise EvolutionError("the Krylov propagator evolves only the state it was built "
+                                 "from")
+        if abs(t) > self.t_max * (1 + 1e-12):
+            raise EvolutionError(f"t = {t:g} is beyond the Krylov basis' t_max = "
+                                 f"{self.t_max:g}")
+        return self._X @ (self.c * np.exp(-1j * self.theta * float(t) / self.hbar))
+
+    def run(self, psi: np.ndarray, times: np.ndarray, record: Callable[[float, np.ndarray], None],
+            quiet: bool = True) -> np.ndarray:
+        with _progress(len(times), quiet, "Krylov") as bar:
+            for t in times:
+                out = self.propagate(psi, float(t - times[0]))
+                record(float(t), out)
+                bar.update()
+        return out
+
+
 class EigenDecomposition:
     """ψ(t) = Σ_n e^{−iE_n t/ħ} ψ_n ⟨ψ_n, Mψ⟩ from the dense generalised eigenproblem."""
 
@@ -221,51 +339,118 @@ class AxisymExact:
     the catalogue surfaces), at any time. ``projection_loss`` = 1 − Σ|a|²/∫|ψ|² measures how
     much of ψ the blocks |m| ≤ m_max, n basis functions, do not capture.
 
-    Only the default spin structure "pp" on torus-like surfaces.
+    ``spin_structure`` (torus-like surfaces, half-integer s) is passed to
+    :func:`axisym_spectrum`. For half-integer m the block functions are antiperiodic in φ
+    (and in t for an antiperiodic t-loop), so a state that is smooth on the surface has a
+    sign jump at the chart's seam; the sample windows are therefore centred on
+    ``phi_center`` (φ ∈ [φ_c − π, φ_c + π)) and ``t_center`` (periodic t only): put them at
+    a localised packet's centre and its samples are continuous (the seam sits where the
+    packet vanishes). The defaults φ_c = π, t_c = mid-domain reproduce the chart's own
+    windows [0, 2π) and [t_0, t_1).
+
+    ``prune`` > 0 drops the blocks (outside a contiguous m-range) whose weight is below it
+    after projection; ``pruned_weight`` is what they carried (the state is not renormalised).
+
+    :meth:`moments` gives ⟨x⟩ and the spread from the block amplitudes alone (the φ
+    integrals done analytically), without the (n_t, n_φ) grid: the cheap path for long,
+    finely sampled runs with many blocks.
     """
 
     name = "exact"
 
     def __init__(self, manifold, spin, state, *, m_max: float, hbar: float = 1.0,
                  mass: float = 1.0, resolution: int = 48, n_t: int | None = None,
-                 n_phi: int | None = None) -> None:
+                 n_phi: int | None = None, spin_structure: str = "pp",
+                 phi_center: float = math.pi, t_center: float | None = None,
+                 prune: float = 0.0) -> None:
         from .discretisations.axisym import axisym_spectrum
 
         self.manifold, self.hbar = manifold, float(hbar)
+        self.pruned_weight = 0.0
         self.spectrum = spec = axisym_spectrum(manifold, spin, 1, hbar=hbar, mass=mass,
-                                               resolution=resolution, m_max=m_max)
+                                               resolution=resolution, m_max=m_max,
+                                               spin_structure=spin_structure)
         self.ms = sorted(spec.blocks)
         (t0, t1), _ = manifold.domain
         n_t = n_t or 2 * resolution + 2 * int(m_max) + 64
         n_phi = n_phi or 2 * (2 * int(m_max) + 32)
         if manifold.periodic[0]:
-            self.t = t0 + (t1 - t0) * np.arange(n_t) / n_t
-            wt = np.full(n_t, (t1 - t0) / n_t)
+            L = t1 - t0
+            tc = 0.5 * (t0 + t1) if t_center is None else float(t_center)
+            self.t = tc - 0.5 * L + L * np.arange(n_t) / n_t
+            wt = np.full(n_t, L / n_t)
         else:
             x, w = np.polynomial.legendre.leggauss(n_t)
             self.t = t0 + 0.5 * (t1 - t0) * (x + 1)
             wt = 0.5 * (t1 - t0) * w
-        self.phi = 2 * math.pi * np.arange(n_phi) / n_phi
+        self.phi = float(phi_center) - math.pi + 2 * math.pi * np.arange(n_phi) / n_phi
         T, P = np.meshgrid(self.t, self.phi, indexing="ij")
-        self.weights = (wt * manifold.volume_element_at(self.t, np.zeros_like(self.t)))[:, None] \
-            * np.full((1, n_phi), 2 * math.pi / n_phi)
+        vol = np.asarray(manifold.volume_element_at(self.t, np.zeros_like(self.t)), float)
+        self._wt = wt * vol * np.ones_like(self.t)                  # ρ√g_tt dt weights
+        self.weights = self._wt[:, None] * np.full((1, n_phi), 2 * math.pi / n_phi)
         self.xyz = manifold.embed(T, P)                                   # (n_t, n_phi, 3)
         self.offset = float(self.ms[0] - math.floor(self.ms[0]))
         psi0 = np.asarray(state(T, P), dtype=complex)
         self._phase = np.exp(-1j * np.outer(np.array([float(m) for m in self.ms]), self.phi))
-        self.F = {m: spec.block_functions(float(m), self.t) for m in self.ms}   # (n_t, n)
+        tw, sign = self._chart_t(self.t, spin_structure)
+        self.F = {m: sign[:, None] * spec.block_functions(float(m), tw) for m in self.ms}
         self.E = {m: spec.blocks[m][0] for m in self.ms}
         self.a = self._project(psi0)
         total = float(np.sum(self.weights * np.abs(psi0) ** 2))
         self.projection_loss = 1.0 - self.norm(self.a) / total
         self._scale = 1.0 / math.sqrt(self.norm(self.a))
         self.a = {m: c * self._scale for m, c in self.a.items()}
+        if prune > 0:
+            # drop blocks that carry (almost) none of the state: their cost, not their weight
+            keep = [m for m in self.ms if np.sum(np.abs(self.a[m]) ** 2) > prune]
+            if len(keep) < len(self.ms):
+                self.pruned_weight = 1.0 - self.norm({m: self.a[m] for m in keep})
+                lo, hi = self.ms.index(keep[0]), self.ms.index(keep[-1])
+                keep = self.ms[lo:hi + 1]        # contiguous: moments pairs m with m − 1
+                self._phase = self._phase[lo:hi + 1]
+                self.ms = keep
+                self.F = {m: self.F[m] for m in keep}
+                self.E = {m: self.E[m] for m in keep}
+                self.a = {m: self.a[m] for m in keep}
+        self._Fs = np.stack([self.F[m] for m in self.ms])               # (n_m, n_t, n)
+        self._Es = np.stack([self.E[m] for m in self.ms])               # (n_m, n)
+        self._As = np.stack([self.a[m] for m in self.ms])               # (n_m, n)
+        self._profile = self._profile_of(manifold)
+
+    def _chart_t(self, t: np.ndarray, spin_structure: str) -> tuple[np.ndarray, np.ndarray]:
+        """t wrapped into the chart's domain (periodic t), and the sign that continues a
+        t-antiperiodic block function (half-integer s, structure "a?") across the wrap."""
+        (t0, t1), _ = self.manifold.domain
+        if not self.manifold.periodic[0]:
+            return t, np.ones_like(t)
+        L = t1 - t0
+        wraps = np.floor((t - t0) / L)
+        anti = self.offset_t_antiperiodic(spin_structure)
+        sign = np.where(anti & (np.mod(wraps, 2) == 1), -1.0, 1.0)
+        return t - wraps * L, sign
+
+    def offset_t_antiperiodic(self, spin_structure: str) -> bool:
+        """True when the block functions are antiperiodic round the t-loop."""
+        half = Fraction(self.spectrum.spin).denominator == 2
+        return bool(half and str(spin_structure).strip().lower()[:1] == "a")
+
+    def _profile_of(self, manifold) -> tuple[np.ndarray, np.ndarray] | None:
+        """(ρ(t), z(t)) on the t samples if the embedding is (ρ cosφ, ρ sinφ, z), else None
+        (then :meth:`moments` falls back to the grid)."""
+        X = self.xyz
+        rho, z = np.hypot(X[:, 0, 0], X[:, 0, 1]), X[:, 0, 2]
+        want = np.stack([rho[:, None] * np.cos(self.phi)[None, :],
+                         rho[:, None] * np.sin(self.phi)[None, :],
+                         np.broadcast_to(z[:, None], X.shape[:2])], axis=-1)
+        scale = float(np.max(np.abs(X))) or 1.0
+        if np.max(np.abs(want - X)) > 1e-10 * scale:
+            return None
+        return rho, z
 
     def _project(self, psi: np.ndarray) -> dict:
         n_phi = len(self.phi)
         g = (math.sqrt(2 * math.pi) / n_phi) * (psi @ self._phase.T)        # (n_t, n_m)
-        wt = self.weights[:, 0] * n_phi / (2 * math.pi)                   # ρ√g_tt dt weights
-        return {m: self.F[m].conj().T @ (wt * g[:, i]) for i, m in enumerate(self.ms)}
+        return {m: self.F[m].conj().T @ (self._wt * g[:, i]) for i, m in enumerate(self.ms)}
 
     @staticmethod
     def norm(a: dict) -> float:
@@ -284,12 +469,44 @@ class AxisymExact:
         return float(sum(np.sum(self.E[m] * np.abs(c) ** 2) for m, c in self.a.items())
                      / self.norm(self.a))
 
+    def _blocks_at(self, t: float) -> np.ndarray:
+        """g_m(t_j) = Σ_n f_mn(t_j) a_mn(t): shape (n_t, n_m), columns in ``self.ms`` order."""
+        at = (self._As * np.exp(-1j * self._Es * (t / self.hbar)))[:, :, None]
+        if np.isrealobj(self._Fs):          # real block functions: two real batched products
+            G = (self._Fs @ at.real)[..., 0] + 1j * (self._Fs @ at.imag)[..., 0]
+        else:
+            G = (self._Fs @ at)[..., 0]
+        return G.T
+
     def evaluate(self, t: float) -> np.ndarray:
         """ψ(t) on the (t, φ) grid, shape (n_t, n_φ)."""
-        at = self.coefficients(t)
-        g = np.stack([self.F[m] @ at[m] for m in self.ms], axis=1)        # (n_t, n_m)
-        return (g @ self._phase.conj()) / math.sqrt(2 * math.pi)
+        return (self._blocks_at(t) @ self._phase.conj()) / math.sqrt(2 * math.pi)
 
     def centroid(self, psi: np.ndarray) -> np.ndarray:
         p = self.weights * np.abs(psi) ** 2
         return np.einsum("ab,abk->k", p, self.xyz) / np.sum(p)
+
+    def moments(self, t: float) -> tuple[np.ndarray, float]:
+        """(⟨x⟩ in R³, spread √⟨|x − ⟨x⟩|²⟩) at time t.
+
+        With ψ = Σ_m g_m(t') e^{imφ}/√(2π) and x + iy = ρ e^{iφ}, the φ integrals are
+        ∫|ψ|² dφ = Σ_m |g_m|² and ∫|ψ|² e^{iφ} dφ = Σ_m ḡ_m g_{m−1}: O(n_t n_m) work, exact
+        (no φ grid). Falls back to the grid if the embedding is not of that form.
+        """
+        if self._profile is None:
+            psi = self.evaluate(t)
+            c = self.centroid(psi)
+            p = self.weights * np.abs(psi) ** 2
+            r2 = np.einsum("ab,abk->", p, (self.xyz - c) ** 2) / np.sum(p)
+            return c, float(math.sqrt(max(r2, 0.0)))
+        rho, z = self._profile
+        G = self._blocks_at(t)
+        dens = np.sum(np.abs(G) ** 2, axis=1)                            # ∫|ψ|² dφ per t
+        w = self._wt
+        norm = float(w @ dens)
+        # consecutive blocks differ by 1 in m: pair column i with column i − 1
+        cross = np.sum(np.conj(G[:, 1:]) * G[:, :-1], axis=1)
+        xy = complex(w @ (rho * cross)) / norm
+        c = np.array([xy.real, xy.imag, float(w @ (z * dens)) / norm])
+        r2 = float(w @ ((rho**2 + z**2) * dens)) / norm - float(c @ c)
+        return c, float(math.sqrt(max(r2, 0.0)))
