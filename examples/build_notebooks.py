@@ -535,10 +535,179 @@ save(fig, "03_torus_drift.png")
 """),
 ]
 
+# ------------------------------------------------------------------------------------- 04
+NB04 = [
+    ("md", r"""
+# 04 — A wave packet against the Papapetrou orbit on the sphere
+
+Launch a Gaussian packet of spin weight $s$ and the classical tangent rigid body from the
+same point, with the same heading and spin, and the speed $v = \hbar k/m$. The packet,
+
+$$\psi \propto e^{-|\xi|^2/4\Delta^2}\,e^{ik\,\xi\cdot\hat h}\,e^{is\beta},$$
+
+(normal coordinates $\xi$ about the centre, $\beta$ the angle of the centre frame carried to
+each point: the radial gauge) evolves under $\hat H = \frac{\hbar^2}{2m}D^*D$; the particle
+under Papapetrou's $m\,Dv/dt = -sK\,Jv$. On the unit sphere the classical orbit is a circle
+with $\cot\rho = s/(mv)$ and period $T = 2\pi m/\sqrt{m^2v^2 + s^2}$ (notebook 03).
+
+Take $s = 5$, $k = 20$ ($\cot\rho = 1/4$), $\Delta = 0.3$. The centroid $\langle x\rangle$,
+projected onto the sphere, should run round the classical circle with the classical period,
+inside the packet's own spread; the mean of a classical ensemble drawn from the packet's
+Wigner function follows the centroid more closely still (Ehrenfest's theorem holds for the
+Liouville ensemble, not for one orbit). Quantum mechanics adds what no orbit has: the exact
+levels $E_l = \frac12(l(l+1) - s^2)$ make $e^{-iE_l t}$ the same phase $e^{i\pi s^2}$ for every
+$l$ at $t = 2\pi$, so the spreading packet reassembles exactly (a revival).
+
+`quantum.semiclassical.compare` runs the pair: exact propagation in the azimuthal eigenbasis
+(`axisym`), the Papapetrou orbit (DOP853), and the Wigner ensemble.
+"""),
+    ("code", header(stdlib=("import math",),
+                    local=("from classical.surfaces import sphere",
+                           "from quantum.evolution import AxisymExact",
+                           "from quantum.packets import packet_at_points",
+                           "from quantum.semiclassical import axisym_m_max, compare")) + """
+S2 = sphere(1.0)
+s, k, width = 5, 20.0, 0.3
+at, heading = (math.pi / 2, 0.0), math.pi / 2        # on the equator, heading east
+T = 2 * math.pi / math.sqrt(k**2 + s**2)
+rho = math.atan2(k, s)
+print(f"classical circle: cot(rho) = s/(m v) = {s / k:g}, rho = {rho:.6f}, T = {T:.6f}")
+"""),
+    ("code", """
+turns = 1.5 if FAST else 3.0
+runs = {}
+for spin in (s, -s):
+    runs[spin] = compare(S2, spin, at, heading, k, width, turns * T,
+                         samples=int(120 * turns) + 1, ensemble=200 if FAST else 2000,
+                         snapshots=1)
+c = runs[s]
+print(f"max distance to the orbit over the first period   {c.max_distance_first_period:.4f}")
+print(f"max distance to the ensemble mean (first period)   "
+      f"{c.max_distance_ensemble_first_period:.4f}")
+print(f"initial spread of the packet                        {c.spread[0]:.4f}")
+print(f"period: quantum {c.period_quantum:.6f}   classical {c.period_classical:.6f}   "
+      f"2 pi / sqrt(k^2 + s^2) = {T:.6f}")
+print(f"Ehrenfest time (distance > spread)                  {c.ehrenfest_time}")
+assert c.max_distance_first_period <= 0.08
+assert abs(c.period_quantum / T - 1) < 0.01
+assert abs(c.period_classical / T - 1) < 1e-9
+# the ensemble mean is a Monte-Carlo estimate (noise ~ spread / sqrt(members))
+assert c.max_distance_ensemble_first_period < 0.5 * c.max_distance_first_period
+"""),
+    ("md", r"""
+## The sense of rotation
+
+For $s > 0$ the orbit turns clockwise seen from outside (notebook 03), for $s < 0$
+counter-clockwise. The quantum centroid must agree: a sign error in the connection, the packet
+or the propagator would reverse it.
+"""),
+    ("code", """
+def sense(xyz, t, centre):
+    v = np.gradient(xyz, t, axis=0)
+    return int(np.sign(np.mean(np.cross(xyz, v) @ centre)))
+
+
+for spin, run in runs.items():
+    first = run.t < run.period_classical
+    centre = run.classical_xyz[first].mean(axis=0)
+    centre /= np.linalg.norm(centre)
+    q, cl = sense(run.quantum_xyz, run.t, centre), sense(run.classical_xyz, run.t, centre)
+    print(f"s = {spin:+d}: quantum {q:+d}, classical {cl:+d}  (+1 counter-clockwise from outside)")
+    assert q == cl == -int(np.sign(spin))
+"""),
+    ("code", """
+# azimuthal-equidistant map about the circle's centre n: radius = angle from n
+n_c = c.classical_xyz[c.t < c.period_classical].mean(axis=0)
+n_c /= np.linalg.norm(n_c)
+e1 = c.classical_xyz[0] - (c.classical_xyz[0] @ n_c) * n_c
+e1 /= np.linalg.norm(e1)
+e2 = np.cross(n_c, e1)
+
+
+def polar(xyz):
+    return np.arctan2(xyz @ e2, xyz @ e1), np.arccos(np.clip(xyz @ n_c, -1, 1))
+
+
+fig = plt.figure(figsize=(13, 5.2))
+ax = fig.add_subplot(1, 2, 1, projection="polar")
+dens = c.density[-1]
+keep = dens > 0.02 * dens.max()
+ax.scatter(*polar(c.density_xyz[keep]), c=dens[keep], s=1, cmap="Greys", alpha=0.5)
+ax.plot(*polar(c.classical_xyz), "k-", lw=1.2, label="Papapetrou orbit")
+ax.plot(*polar(c.quantum_xyz), "C3.", ms=3, label="quantum centroid (projected)")
+ax.plot(*polar(c.ensemble_xyz), "C0--", lw=1, label="ensemble mean")
+ax.set_rmax(1.8)
+ax.set_title(f"s = {s}, k = {k:g}, Δ = {width}; radius: angle from the circle's centre\\n"
+             f"(grey: |ψ|² at t = {c.t[-1]:.3f})", fontsize=9)
+ax.legend(fontsize=8, loc="lower left", bbox_to_anchor=(-0.15, -0.12))
+ax2 = fig.add_subplot(1, 2, 2)
+ax2.plot(c.t / T, c.distance, label="|centroid − orbit|")
+ax2.plot(c.t / T, c.distance_ensemble, label="|centroid − ensemble mean|")
+ax2.plot(c.t / T, c.spread, "k:", label="spread of the packet")
+ax2.axhline(0.08, color="0.6", lw=0.6)
+ax2.set_xlabel("t / T")
+ax2.set_ylabel("chordal distance")
+ax2.legend(fontsize=8)
+save(fig, "04_packet_on_circle.png")
+"""),
+    ("md", r"""
+## The revival at $T = 2\pi$
+
+Between the classical returns the packet spreads along the circle (at $\hbar/(m\Delta)$) and
+its overlap with the initial state decays. At $t = 2\pi$ every level has the phase
+$e^{-iE_l 2\pi} = e^{i\pi s^2}$ ($l(l+1)$ is even), so $\langle\psi(0)|\psi(2\pi)\rangle =
+e^{i\pi s^2} = -1$ for $s = 5$: the packet is back, exactly. (Half-integer spin needs $4\pi$.)
+"""),
+    ("code", """
+m_max = axisym_m_max(S2, s, at, k, width)
+
+
+def state(T_, P_):
+    E = S2.frame_vectors_at(T_, P_)
+    n = np.cross(E[..., 0], E[..., 1])
+    return packet_at_points(S2, s, at, heading, k, width, S2.embed(T_, P_).reshape(-1, 3),
+                            E[..., 0].reshape(-1, 3), n.reshape(-1, 3)).reshape(T_.shape)
+
+
+ex = AxisymExact(S2, s, state, m_max=m_max, resolution=64)
+times = np.linspace(0, 2 * np.pi + 0.4, 3000 if FAST else 20000)
+overlap = np.array([ex.overlap(t) for t in times])
+o2pi = ex.overlap(2 * np.pi)
+print(f"<psi(0)|psi(2 pi)> = {o2pi.real:+.10f} {o2pi.imag:+.1e}i   (e^(i pi s^2) = "
+      f"{math.cos(math.pi * s * s):+.0f})")
+print(f"|<psi(0)|psi(T)>| at the first classical return: {abs(ex.overlap(c.period_quantum)):.4f}")
+print(f"projection loss of the azimuthal blocks: {ex.projection_loss:.1e}")
+assert abs(o2pi - np.exp(1j * math.pi * s * s)) < 1e-6
+
+fig, ax = plt.subplots(figsize=(9, 3.8))
+ax.plot(times, np.abs(overlap), lw=0.6)
+for n in range(1, int(times[-1] / T) + 1):
+    ax.axvline(n * T, color="0.85", lw=0.5, zorder=0)
+ax.axvline(2 * np.pi, color="C3", ls="--", lw=1, label="t = 2π")
+ax.set_xlabel("t   (grey: multiples of the classical period)")
+ax.set_ylabel("|⟨ψ(0)|ψ(t)⟩|")
+ax.legend()
+save(fig, "04_revival.png")
+"""),
+    ("md", r"""
+What to see: over the first period the centroid stays within $0.08$ of the classical point
+(its projected mean falls slightly inside the circle because the packet spreads along the
+orbit), the two senses of rotation agree for both signs of $s$, the quantum return time
+matches $2\pi/\sqrt{k^2 + s^2}$ to better than 1% (it is slightly shorter: the packet's
+energy $\langle H\rangle$ exceeds $k^2/2$), and the ensemble mean follows the centroid far more
+closely than the single orbit does — after the first turn the distance to the orbit keeps
+growing, the distance to the ensemble does not. By the stated criterion (distance above the
+spread) the Ehrenfest time lies beyond this run: the spread grows faster than the distance.
+The overlap decays within a few turns, fluctuates (partial revivals), and comes back to
+modulus one at $t = 2\pi$.
+"""),
+]
+
 NOTEBOOKS = {
     "01_sphere_spectrum": NB01,
     "02_spheroids_and_torus": NB02,
     "03_classical_orbits": NB03,
+    "04_packet_on_the_sphere": NB04,
 }
 
 

@@ -29,6 +29,7 @@ FIGURES = {
     "02_spheroids_and_torus": ["02_spectra_vs_s.png", "02_ground_level_large_s.png",
                                "02_eigenmodes.png"],
     "03_classical_orbits": ["03_sphere_orbits.png", "03_torus_drift.png"],
+    "04_packet_on_the_sphere": ["04_packet_on_circle.png", "04_revival.png"],
 }
 SLOW: set[str] = set()      # notebooks whose fast mode still takes well over 20 s
 
