@@ -241,7 +241,7 @@ def project_onto_surface(manifold: Manifold, points: np.ndarray) -> np.ndarray:
 def return_time(t: np.ndarray, xyz: np.ndarray,
                 position: Callable[[float], np.ndarray] | None = None) -> float | None:
     """The first return time of a path X(t): the first local minimum of d(t) = |X(t) − X(0)|
-    after d has exceeded half its maximum over the samples, refined by Brent's method on
+    after its first local maximum (so a drifting gyration counts too), refined by Brent's method on
     ``position`` (any time → X) when given, else by a parabola through the three samples
     about the minimum. None if the path does not come back within the samples."""
     from scipy.optimize import minimize_scalar
@@ -250,10 +250,10 @@ def return_time(t: np.ndarray, xyz: np.ndarray,
     d = np.linalg.norm(np.asarray(xyz) - xyz[0], axis=1)
     if len(t) < 5 or not np.max(d) > 0:
         return None
-    away = np.flatnonzero(d > 0.5 * np.max(d))
-    if not len(away):
+    peaks = [i for i in range(1, len(t) - 1) if d[i] >= d[i - 1] and d[i] > d[i + 1]]
+    if not peaks:
         return None
-    for i in range(int(away[0]) + 1, len(t) - 1):
+    for i in range(peaks[0] + 1, len(t) - 1):
         if d[i] <= d[i - 1] and d[i] < d[i + 1]:
             break
     else:
