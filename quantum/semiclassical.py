@@ -61,6 +61,8 @@ __all__ = ["SemiclassicalError", "Comparison", "compare", "wigner_ensemble",
            "EBK_SPHERE_SHIFT", "QUANTUM_METHODS"]
 
 QUANTUM_METHODS = ("axisym", "grid", "mesh")
+#: the axisym projection must capture the packet to 1 − this (else the resolution is raised)
+PROJECTION_TOLERANCE = 1e-6
 
 #: E_EBK − E_exact on the sphere of radius R, in units ħ²/(mR²): (l+½)² − l(l+1) = ¼, halved
 EBK_SPHERE_SHIFT = 0.125
@@ -515,6 +517,9 @@ def propagate_ensemble(manifold: Manifold, spin: Fraction | float, ensemble: Ens
 # ------------------------------------------------------------------------------ quantum
 def _packet_state(manifold: Manifold, spin, at, heading, wavenumber, width) -> Callable:
     from .packets import packet_at_points
+    from .spin import parse_spin
+
+    spin = parse_spin(spin)
 
     def state(T: np.ndarray, P: np.ndarray) -> np.ndarray:
         E = manifold.frame_vectors_at(T, P)
@@ -536,6 +541,22 @@ def axisym_m_max(manifold: Manifold, spin, at, wavenumber: float, width: float) 
     return int(math.ceil((abs(wavenumber) + 4 / width) * rho_max + abs(float(spin))) + 8)
 
 
+def axisym_resolution(manifold: Manifold, wavenumber: float, width: float) -> int:
+    """Basis functions per block for the packet: its wavenumbers reach |k| + 4/Δ, i.e.
+    meridian quantum numbers up to (|k| + 4/Δ)·ρ_max on a surface with poles (Jacobi basis,
+    20 % margin) and ±(|k| + 4/Δ)·L_meridian/2π Fourier modes on a periodic profile."""
+    (lo, hi), _ = manifold.domain
+    ts = np.linspace(lo, hi, 513)
+    g = manifold.metric_at(ts, np.zeros_like(ts))
+    kmax = abs(wavenumber) + 4 / width
+    if manifold.periodic[0]:
+        length = float(np.mean(np.sqrt(np.abs(g[..., 0, 0])))) * (hi - lo)
+        n = 2 * kmax * length / (2 * math.pi) + 16
+    else:
+        n = 1.2 * kmax * float(np.max(np.sqrt(np.abs(g[..., 1, 1])))) + 16
+    return int(max(64, 16 * math.ceil(n / 16)))
+
+
 def _quantum_axisym(manifold, spin, at, heading, wavenumber, width, times, *, hbar, mass,
                     resolution, spin_structure, snap_idx, quiet) -> dict:
     from .evolution import AxisymExact, _progress
@@ -544,18 +565,23 @@ def _quantum_axisym(manifold, spin, at, heading, wavenumber, width, times, *, hb
     if m_max > 1200:
         raise SemiclassicalError(f"the packet needs azimuthal numbers up to {m_max}: too many "
                                  "for the axisym propagator; widen the packet or use grid")
-    res = resolution or 64
-    if manifold.periodic[0]:
-        # a periodic profile: the t samples must resolve the packet's wavenumber along t
-        (t0, t1), _ = manifold.domain
-        n_t = int(2 * res + 64)
-    else:
-        n_t = None
-    ex = AxisymExact(manifold, spin, _packet_state(manifold, spin, at, heading, wavenumber,
-                                                   width),
-                     m_max=m_max, hbar=hbar, mass=mass, resolution=res, n_t=n_t,
-                     spin_structure=spin_structure, phi_center=float(at[1]),
-                     t_center=float(at[0]) if manifold.periodic[0] else None, prune=1e-15)
+    res = resolution or axisym_resolution(manifold, wavenumber, width)
+    state = _packet_state(manifold, spin, at, heading, wavenumber, width)
+    for attempt in range(3):
+        # a periodic profile: uniform t samples, twice the basis size resolves the packet
+        n_t = int(2 * res + 64) if manifold.periodic[0] else None
+        ex = AxisymExact(manifold, spin, state, m_max=m_max, hbar=hbar, mass=mass,
+                         resolution=res, n_t=n_t, spin_structure=spin_structure,
+                         phi_center=float(at[1]),
+                         t_center=float(at[0]) if manifold.periodic[0] else None,
+                         prune=1e-15)
+        loss = ex.projection_loss + ex.pruned_weight
+        if loss <= PROJECTION_TOLERANCE or resolution is not None or attempt == 2:
+            break
+        res = int(math.ceil(1.5 * res))
+    if loss > PROJECTION_TOLERANCE:
+        raise SemiclassicalError(f"the axisym basis captures the packet only to 1 − {loss:.2g} "
+                                 f"(resolution {res}): raise the resolution")
     cen, spr = [], []
     with _progress(len(times), quiet, "quantum") as bar:
         for t in times:
@@ -742,17 +768,16 @@ def _meridian(manifold: Manifold, n: int = 4096) -> tuple:
 
 def bohr_sommerfeld_levels(manifold: Manifold, spin: Fraction | float | str, m: float,
                            count: int, *, hbar: float = 1.0, mass: float = 1.0,
-                           spin_structure: str = "pp", samples: int = 4096) -> np.ndarray:
+                           samples: int = 4096) -> np.ndarray:
     """Bohr–Sommerfeld levels of block m on a surface of revolution.
 
     Fourier in φ leaves the meridian motion with the effective potential of axisym.py,
     V_m(t) = (ħ²/2m_0)(m − sω_φ(t))²/ρ(t)² (m_0 the mass), and the action
-    J(E) = (1/π)∫√(2m_0(E − V_m)) √g_tt dt over the allowed interval (libration, two
-    turning points, J = ħ(n + ½)); on a periodic profile with no turning point (rotation)
-    J(E) = (1/2π)∮√(2m_0(E − V_m))√g_tt dt = ħ(n + ν) for both senses, ν = ½ for a
-    t-antiperiodic spin structure of half-integer s, else 0. Only the lowest well of V_m is
-    quantised below the barrier top (tunnelling doublets of double wells are not resolved).
-    Returns the ``count`` lowest levels of block m.
+    J(E) = (1/π)∫√(2m_0(E − V_m)) √g_tt dt over the allowed interval about the well's
+    minimum (libration, two turning points: J = ħ(n + ½)). Only that one well is quantised,
+    and on a periodic profile only below the barrier top: the rotation levels above it and
+    the tunnelling doublets of double wells are not computed, so fewer than ``count`` levels
+    may be returned. Compare with single-well blocks (e.g. |m| > |s| max|ω_φ| on the torus).
     """
     from scipy.optimize import brentq
 
@@ -764,8 +789,6 @@ def bohr_sommerfeld_levels(manifold: Manifold, spin: Fraction | float | str, m: 
     dt = (t1 - t0) / samples
     V = hbar**2 * (float(m) - s * om) ** 2 / (2 * mass * rho**2)
     periodic = bool(manifold.periodic[0])
-    nu = 0.5 if (periodic and Fraction(s).limit_denominator(2).denominator == 2
-                 and spin_structure.strip().lower()[:1] == "a") else 0.0
     j0 = int(np.argmin(V))
     top = float(np.max(V)) if periodic else math.inf
 
@@ -794,35 +817,17 @@ def bohr_sommerfeld_levels(manifold: Manifold, spin: Fraction | float | str, m: 
         return float(np.sum(f) * dt) / (math.pi * hbar)
 
     out: list[float] = []
-    n = 0
     Emin = float(V[j0])
-    while len(out) < count:
+    for n in range(int(count)):
         target = n + 0.5
-        Ehi = max(Emin, 1e-12) * 2 + hbar**2 / (2 * mass) * (target + 1) ** 2 * 4 / \
-            float(np.min(sg)) ** 2 + 1.0
-        while action(Ehi) < target:
+        if periodic and action(top) <= target:
+            break                      # above the barrier top: not a libration level
+        Ehi = 2 * Emin + 1.0
+        while action(min(Ehi, top)) < target:
             Ehi *= 2
-        if periodic and Ehi > top and action(top) < target:
-            # above the barrier: rotations, J = n + ν, each sense once
-            break
-        out.append(brentq(lambda E, tg=target: action(E) - tg, Emin, Ehi, xtol=1e-13,
-                          rtol=1e-13))
-        n += 1
-    if len(out) < count and periodic:
-        k = 0
-        rot = []
-        while len(out) + len(rot) < count + 2:
-            target = k + nu
-            if target > action(top) * 0.5 and target > 0:
-                Ehi = top * 2 + 10.0
-                while action(Ehi) < target:
-                    Ehi *= 2
-                E = brentq(lambda E, tg=target: action(E) - tg, top, Ehi, xtol=1e-13,
-                           rtol=1e-13)
-                rot += [E, E] if target > 0 else [E]
-            k += 1
-        out = sorted(out + rot)
-    return np.array(out[:count])
+        out.append(brentq(lambda E, tg=target: action(E) - tg, Emin, min(Ehi, top),
+                          xtol=1e-13, rtol=1e-13))
+    return np.array(out)
 
 
 def compare_levels(manifold: Manifold, spin: Fraction | float | str, m_values: Sequence[float],

@@ -192,11 +192,15 @@ def _draw_surface(ax, cmp, k: int) -> None:
     xyz = cmp.density_xyz
     dens = cmp.density[k]
     top = float(np.max(dens)) or 1.0
-    sel = dens > 1e-3 * top
-    step = max(1, int(np.count_nonzero(~sel)) // 4000)
-    rest = np.flatnonzero(~sel)[::step]
+    # thin both clouds to a few thousand points: the sample grids crowd near poles
+    sel = dens > 2e-2 * top
+    rest = np.flatnonzero(~sel)
+    rest = rest[::max(1, len(rest) // 3000)]
+    hot = np.flatnonzero(sel)
+    hot = hot[::max(1, len(hot) // 6000)]
     ax.scatter(xyz[rest, 0], xyz[rest, 1], xyz[rest, 2], s=0.3, c="0.85", alpha=0.3)
-    ax.scatter(xyz[sel, 0], xyz[sel, 1], xyz[sel, 2], c=dens[sel], s=3, cmap="viridis")
+    ax.scatter(xyz[hot, 0], xyz[hot, 1], xyz[hot, 2], c=dens[hot], s=2, cmap="viridis",
+               alpha=0.6)
     q, c, e = cmp.quantum_xyz, cmp.classical_xyz, cmp.ensemble_xyz
     ax.plot(c[:, 0], c[:, 1], c[:, 2], "k-", lw=1.2, label="classical orbit")
     ax.plot(e[:, 0], e[:, 1], e[:, 2], "b--", lw=1.0, label="ensemble mean")
