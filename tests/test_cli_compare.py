@@ -59,17 +59,23 @@ def test_text_report_without_ensemble(capsys):
     assert "period" in text and "t-end is shorter than one period" in text
 
 
-def test_grid_method_and_movie(capsys, tmp_path):
-    """The grid + Chebyshev path (a coarse grid: agreement to 0.15 only) and a GIF."""
-    movie = tmp_path / "c.gif"
+def test_grid_method(capsys):
+    """The grid + Chebyshev path (a coarse grid: agreement to 0.15 only)."""
     code, text, err = _run(capsys, "--spin", "1", "--at", "1.2", "0.3", "--wavenumber", "6",
                            "--width", "0.3", "--t-end", "0.3", "--samples", "7",
-                           "--method", "grid", "--resolution", "48", "--ensemble", "64",
-                           "--json", "--quiet", "--movie", str(movie))
+                           "--method", "grid", "--resolution", "32", "--ensemble", "64",
+                           "--json", "--quiet")
     assert code == 0, err
     info = json.loads(text)
     assert info["quantum_method"] == "grid" and info["propagator"] == "chebyshev"
     assert info["max_distance_first_period"] < 0.15
+
+
+def test_movie(capsys, tmp_path):
+    movie = tmp_path / "c.gif"
+    code, _, err = _run(capsys, *BASE[:-2], "--ensemble", "0", "--samples", "9",
+                        "--movie", str(movie), "--quiet")
+    assert code == 0, err
     assert movie.stat().st_size > 1000
 
 

@@ -134,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--method axisym needs a surface of revolution; {args.surface} is "
                          "not one: use grid or mesh")
     t0 = time.perf_counter()
-    snapshots = 12 if args.movie is not None else 1
+    snapshots = 8 if args.movie is not None else 1
     cmp = compare(manifold, args.spin, tuple(args.at), args.heading, args.wavenumber,
                   args.width, args.t_end, samples=args.samples, method=method,
                   propagator=args.propagator, resolution=args.resolution,
