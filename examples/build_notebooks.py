@@ -703,11 +703,310 @@ modulus one at $t = 2\pi$.
 """),
 ]
 
+# ------------------------------------------------------------------------------------- 05
+NB05 = [
+    ("md", r"""
+# 05 — The torus: a packet drifting with the guiding centre
+
+On the torus $R = 2$, $r = 1$ the field $B = K = \cos\theta/(r(R + r\cos\theta))$ is
+non-uniform. A spinning particle gyrates with the cyclotron frequency $\omega_c = sK/m$ on a
+circle of radius $r_L = m|v|/|sK|$, and the circle's centre drifts along the level lines of
+$K$ — here along $\phi$ — at the $\nabla B$ drift velocity (notebook 03)
+
+$$v_d = \frac{m|v|^2}{2sK^2}\,J\nabla K .$$
+
+The semiclassical regime needs a large spin: a gyration radius well under $r$, and a gyration
+energy of several $\hbar\omega_c$. We take $s = 200$, $k = 20$, starting at $\theta_0 = 0.8$
+(where $K = 0.258$, so $\hbar\omega_c = 52$ against $mv^2/2 = 200$, $r_L = 0.39$), heading
+along $e_1$ (poloidally), with the width $\Delta = 0.14 \approx 1/\sqrt{sK}$, the magnetic
+length (a coherent state of the local Landau problem). The exact azimuthal-block propagator
+makes the run cheap.
+
+Two things to watch. The packet's centroid drifts along $\phi$ with the guiding centre; but
+the gyration frequency $sK$ varies across the packet, so the packet smears round its gyration
+circle within about one turn, and its centroid then stops gyrating while the single orbit
+keeps on: that is where the two part. The mean of a classical ensemble drawn from
+the packet's Wigner function smears the same way, and stays with the quantum centroid.
+"""),
+    ("code", header(stdlib=("import math",),
+                    local=("from classical.papapetrou import grad_curvature_drift",
+                           "from classical.surfaces import torus",
+                           "from classical.trajectory import initial_velocity, integrate",
+                           "from quantum.semiclassical import compare, drift_rate")) + """
+T2 = torus(2.0, 1.0)
+R, r = 2.0, 1.0
+s, k, width, theta0 = 200, 20.0, 0.14, 0.8
+K0 = math.cos(theta0) / (r * (R + r * math.cos(theta0)))
+print(f"K(theta0) = {K0:.4f}   magnetic length 1/sqrt(sK) = {1 / math.sqrt(s * K0):.4f}   "
+      f"r_L = {k / (s * K0):.4f}   gyration period = {2 * math.pi / (s * K0):.4f}   "
+      f"(mv^2/2) / (hbar omega_c) = {k**2 / 2 / (s * K0):.2f}")
+"""),
+    ("code", """
+t_end = 1.0                        # about eight gyrations
+c = compare(T2, s, (theta0, 0.0), 0.0, k, width, t_end, samples=101 if FAST else 401,
+            ensemble=1000 if FAST else 4000, snapshots=1)     # the ensemble is cheap
+print(f"projection loss of the azimuthal blocks: {c.info.get('projection_loss', float('nan')):.1e}")
+
+# the classical guiding centre x - (m / sK) J v, sampled like the comparison
+tr = integrate(T2, [theta0, 0.0], initial_velocity(0.0, k), s, t_end, samples=len(c.t),
+               form="papapetrou")
+th, ph = tr.coords.T
+v1, v2 = tr.velocity.T
+K = np.asarray(T2.gaussian_curvature_at(th, ph))
+theta_gc = th + v2 / (s * K) / r
+phi_gc = ph - v1 / (s * K) / (R + r * np.cos(th))
+gc_xyz = np.asarray(T2.embed(theta_gc, phi_gc)).reshape(-1, 3)
+tm = float(theta_gc.mean())
+formula = grad_curvature_drift(T2, [tm, 0.0], s, k)[1] / (R + r * math.cos(tm))
+
+rates = {"quantum centroid": drift_rate(c.t, c.quantum_xyz),
+         "classical orbit": drift_rate(c.t, c.classical_xyz),
+         "classical guiding centre": drift_rate(c.t, gc_xyz),
+         "ensemble mean": drift_rate(c.t, c.ensemble_xyz),
+         "formula v_d (at mean theta_gc)": formula}
+for name, rate in rates.items():
+    print(f"d phi / dt   {name:32s} {rate:+.4f}")
+q, cl, ens = rates["quantum centroid"], rates["classical orbit"], rates["ensemble mean"]
+print(f"quantum / single orbit = {q / cl:.3f}    quantum / ensemble = {q / ens:.3f}")
+assert np.sign(q) == np.sign(cl) == np.sign(formula)
+assert abs(q / cl - 1) < 0.2
+assert abs(q / ens - 1) < 0.1          # Monte-Carlo noise of 1000 members: a few per cent
+"""),
+    ("md", r"""
+The drift rates agree in sign and, within the stated 20%, in size. The single orbit drifts
+slightly faster than the packet: the packet's spread in position and momentum samples drift
+velocities $\propto |v|^2/K^2$ over a range of $K$ and $|v|$, and the mean of those is lower
+than the value at the centre; the Wigner ensemble, which carries the same spread, accounts
+for most of the difference. The guiding-centre formula is its small-$r_L$ limit; here
+$r_L/r \approx 0.4$, so it is only indicative.
+
+## Where the two part
+"""),
+    ("code", """
+r_L = k / (s * K0)
+part = np.flatnonzero(c.distance > 0.5 * r_L)
+t_part = float(c.t[part[0]]) if part.size else None
+print(f"distance to the single orbit first exceeds r_L / 2 = {0.5 * r_L:.3f} at t = {t_part}"
+      f"  ({t_part / (2 * math.pi / (s * K0)):.1f} gyrations)" if t_part else "")
+print(f"max distance to the ensemble mean over the run: {np.max(c.distance_ensemble):.4f}"
+      f"   (to the single orbit: {np.max(c.distance):.4f})")
+print(f"Ehrenfest time (distance > spread): {c.ehrenfest_time}")
+assert np.max(c.distance_ensemble) < 0.5 * np.max(c.distance)
+
+
+def chart(xyz):
+    rho = np.hypot(xyz[:, 0], xyz[:, 1])
+    return np.unwrap(np.arctan2(xyz[:, 1], xyz[:, 0])), np.arctan2(xyz[:, 2], rho - R)
+
+
+fig, axes = plt.subplots(1, 2, figsize=(13, 4.8))
+ax = axes[0]
+for xyz, style, label in ((c.classical_xyz, "k-", "single orbit"),
+                          (gc_xyz, "k--", "its guiding centre"),
+                          (c.quantum_xyz, "C3.", "quantum centroid (projected)"),
+                          (c.ensemble_xyz, "C0-", "ensemble mean")):
+    ax.plot(*chart(xyz), style, lw=1, ms=3, label=label)
+ax.set_xlabel("φ")
+ax.set_ylabel("θ")
+ax.set_title(f"torus R = 2, r = 1: s = {s}, k = {k:g}, Δ = {width}", fontsize=10)
+ax.legend(fontsize=8)
+ax = axes[1]
+ax.plot(c.t, c.distance, label="|centroid − orbit|")
+ax.plot(c.t, c.distance_ensemble, label="|centroid − ensemble mean|")
+ax.plot(c.t, c.spread, "k:", label="spread of the packet")
+ax.axhline(r_L, color="0.6", lw=0.6, label="r_L")
+ax.set_xlabel("t")
+ax.legend(fontsize=8)
+save(fig, "05_torus_drift.png")
+"""),
+    ("code", """
+fig = plt.figure(figsize=(7, 5))
+ax = fig.add_subplot(projection="3d")
+dens = c.density[-1]
+keep = dens > 0.02 * dens.max()
+uu, vv = np.meshgrid(np.linspace(0, 2 * np.pi, 40), np.linspace(0, 2 * np.pi, 80),
+                     indexing="ij")
+ax.plot_surface((R + r * np.cos(uu)) * np.cos(vv), (R + r * np.cos(uu)) * np.sin(vv),
+                r * np.sin(uu), color="0.9", alpha=0.15, linewidth=0)
+ax.scatter(*c.density_xyz[keep].T, c=dens[keep], s=1, cmap="viridis")
+ax.plot(*c.quantum_xyz.T, "C3-", lw=1.5, label="quantum centroid")
+ax.plot(*c.classical_xyz.T, "k-", lw=0.6, label="single orbit")
+ax.set_box_aspect((1, 1, 0.35))
+ax.set_axis_off()
+ax.view_init(elev=40, azim=-60)
+ax.set_title(f"|ψ|² at t = {c.t[-1]:g}", fontsize=10)
+ax.legend(fontsize=8)
+save(fig, "05_torus_packet.png")
+"""),
+    ("md", r"""
+What to see: within the first gyration the centroid already falls off the single orbit (the
+distance passes $r_L/2$ after about 0.6 gyrations, then oscillates with the gyration and
+grows): the gyration phase dephases across the packet, because $\omega_c = sK/m$ changes by a
+factor two over the orbit ($\theta$ from 0.45 to 1.25). The packet then spreads into a band
+round the tube (spread $\approx 2$ by $t = 1$); its centroid in $\mathbb R^3$ moves toward the
+tube's core, so the $\theta$ of the projected centroid stops meaning much. Its azimuth still
+drifts with the guiding centre: the rate agrees in sign and within 20% with the single
+orbit's, and within a few per cent with that of the Wigner ensemble, which spreads the same
+way (the distance to the ensemble mean stays below 0.1 throughout). By the criterion
+"distance exceeds spread" there is no Ehrenfest time in this run — the spread outruns the
+distance; the breakdown that matters is the loss of the gyration phase, not of the drift.
+"""),
+]
+
+# ------------------------------------------------------------------------------------- 06
+NB06 = [
+    ("md", r"""
+# 06 — The semiclassical limit
+
+In units of the sphere ($R = m = 1$) the classical orbit depends only on the ratio
+$s/(mv) = \cot\rho$ with $v = \hbar k/m$, while the wave packet knows $\hbar$ separately:
+its minimum spread along the orbit grows at $\hbar/(m\Delta)$. Decreasing $\hbar$ at fixed
+orbit is the same as increasing $k$ and $s$ together at fixed $s/k$, and the width that keeps
+the packet narrowest over a period scales as $\Delta \propto \sqrt{\hbar} \propto 1/\sqrt k$.
+So along the ladder
+
+$$(k, s, \Delta) = (20, 5, 0.3) \to (40, 10, 0.3/\sqrt2) \to (80, 20, 0.15) \to \dots$$
+
+the same circle ($\cot\rho = 1/4$) is traced by ever sharper packets, and the distance between
+the quantum centroid and the classical point should shrink: by the issue's acceptance
+criterion at least a factor 2 for the factor 4 in $k$ (a classical-ensemble estimate gives
+about 4, i.e. distance $\propto \hbar$).
+
+The spectrum has its own semiclassical limit: Einstein–Brillouin–Keller quantisation of the
+classical actions, $J_\theta = \hbar(n + \frac12)$, $J_\phi = \hbar m$.
+"""),
+    ("code", header(stdlib=("import math",),
+                    local=("from classical.surfaces import sphere, spheroid",
+                           "from quantum.exact import sphere_levels",
+                           "from quantum.semiclassical import EBK_SPHERE_SHIFT, compare, "
+                           "compare_levels, ebk_sphere_levels")) + """
+S2 = sphere(1.0)
+"""),
+    ("code", """
+# fast mode: the acceptance pair only (the k = 80 packet is the expensive one)
+ladder = [(20, 5), (80, 20)] if FAST else [(10, 2.5), (20, 5), (40, 10), (80, 20), (160, 40)]
+rows = []
+print("   k      s     width   max distance   ensemble    spread(0)   T_q / T - 1")
+for k, s in ladder:
+    width = 0.3 * math.sqrt(20 / k)
+    T = 2 * math.pi / math.sqrt(k**2 + s**2)
+    c = compare(S2, s, (math.pi / 2, 0.0), math.pi / 2, k, width, 1.1 * T, samples=111,
+                ensemble=1000)
+    rows.append((k, s, width, c.max_distance_first_period,
+                 c.max_distance_ensemble_first_period, c.spread[0], c.period_quantum / T - 1))
+    print(f"{k:4g}   {s:4g}   {width:.4f}   {rows[-1][3]:.5f}        {rows[-1][4]:.5f}"
+          f"     {rows[-1][5]:.4f}      {rows[-1][6]:+.2e}")
+k_, s_, w_, dist, dens, spread0, dT = map(np.array, zip(*rows, strict=True))
+slope = np.polyfit(np.log(k_), np.log(dist), 1)[0]
+ratio = dist[k_ == 20][0] / dist[k_ == 80][0]
+print(f"distance ~ k^{slope:.2f};  (k, s) x 4 from (20, 5): distance / {ratio:.2f}")
+assert ratio >= 2, "the semiclassical limit: the distance must shrink"
+assert np.all(np.diff(np.abs(dT)) < 0), "the quantum period approaches the classical one"
+"""),
+    ("code", """
+fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+ax = axes[0]
+ax.loglog(k_, dist, "o-", label=f"|centroid − orbit| (slope {slope:.2f})")
+ax.loglog(k_, dens, "s-", label="|centroid − ensemble mean|")
+ax.loglog(k_, dist[0] * k_[0] / k_, "k--", lw=0.8, label="∝ 1/k ∝ ħ")
+ax.set_xlabel("k   (s = k/4, Δ = 0.3 (20/k)^½)")
+ax.set_ylabel("max distance over the first period")
+ax.legend(fontsize=8)
+ax = axes[1]
+ax.loglog(k_, np.abs(dT), "o-")
+ax.set_xlabel("k")
+ax.set_ylabel("|T_quantum / T_classical − 1|")
+fig.suptitle("the same classical circle (cot ρ = 1/4), decreasing ħ", fontsize=10)
+save(fig, "06_distance_vs_hbar.png")
+"""),
+    ("md", r"""
+## EBK levels on the sphere
+
+The classical particle on the unit sphere (a charge $s$ in the monopole field $B = K = 1$)
+has the azimuthal action $J_\phi = \hbar m$ and the meridian action
+$J_\theta = J - \frac{\hbar}{2}(|m + s| + |m - s|)$, with $J$ the total angular momentum.
+EBK ($J_\theta = \hbar(n + \frac12)$, two turning points) gives $J = \hbar(l + \frac12)$ and
+
+$$E_{\rm EBK} = \frac{\hbar^2}{2mR^2}\Bigl((l + \tfrac12)^2 - s^2\Bigr)
+= E_{\rm exact} + \frac{\hbar^2}{8mR^2},$$
+
+a constant shift, the Langer term: $l(l+1) = (l + \frac12)^2 - \frac14$. The degeneracies
+$2l + 1$ come out right. `bohr_sommerfeld_levels` quantises the numerical meridian action of
+each azimuthal block, $J(E) = \frac1\pi\int\sqrt{2m(E - V_m)}\,\sqrt{g_{tt}}\,dt$ with
+$V_m = \frac{\hbar^2}{2m}(m - s\omega_\phi)^2/\rho^2$, and reproduces the same shift.
+"""),
+    ("code", """
+fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+for i, s in enumerate((0, 1, 2, 5)):
+    exact = np.array([lev.energy for lev in sphere_levels(s, 8)])
+    ebk = ebk_sphere_levels(s, 8)
+    shift = ebk - exact
+    blocks = compare_levels(S2, s, [s, s + 2], 4)
+    bs_shift = max(float(np.max(np.abs(bs - ex - EBK_SPHERE_SHIFT))) for bs, ex in
+                   blocks.values())
+    print(f"s = {s}: E_EBK - E_exact = {np.round(shift, 12).tolist()}   "
+          f"Bohr-Sommerfeld blocks: |shift - 1/8| <= {bs_shift:.1e}")
+    assert np.allclose(shift, EBK_SPHERE_SHIFT, rtol=0, atol=1e-12) and EBK_SPHERE_SHIFT == 1 / 8
+    assert bs_shift < 1e-3            # quadrature of the action on 4096 samples
+    ls = abs(s) + np.arange(8)
+    axes[0].plot(ls, exact, "o", color=f"C{i}", label=f"s = {s}: exact")
+    axes[0].plot(ls, ebk, "_", ms=14, color=f"C{i}")
+    axes[1].plot(ls, shift, "o-", color=f"C{i}", label=f"s = {s}")
+axes[0].set_xlabel("l")
+axes[0].set_ylabel("E   (dots exact, bars EBK)")
+axes[0].legend(fontsize=8)
+axes[1].axhline(1 / 8, color="k", ls="--", lw=0.8)
+axes[1].set_ylim(0, 0.25)
+axes[1].set_xlabel("l")
+axes[1].set_ylabel("E_EBK − E_exact   (dashed: ħ²/8mR²)")
+axes[1].legend(fontsize=8)
+save(fig, "06_ebk_sphere.png")
+"""),
+    ("md", r"""
+## Bohr–Sommerfeld on a spheroid
+
+On the oblate spheroid ($a = 1$, $c = \frac12$) there is no closed formula. Per azimuthal
+block the Bohr–Sommerfeld levels approach the exact (`axisym`) ones up the ladder: the
+relative error falls as the action grows — not monotonically, from tens of per cent at
+$n = 0$ to a few tenths of a per cent at $n = 5$ — as it must for a correction that is a
+shrinking fraction of the level.
+"""),
+    ("code", """
+M = spheroid(1.0, 0.5)
+count = 6 if FAST else 10
+levels = compare_levels(M, 1, [0, 1, 3], count)
+fig, ax = plt.subplots(figsize=(6.5, 4.2))
+for i, (m, (bs, exact)) in enumerate(levels.items()):
+    rel = np.abs(bs - exact) / exact
+    ax.semilogy(np.arange(count), rel, "o-", color=f"C{i}", label=f"block m = {m:g}")
+    print(f"m = {m:g}: relative error {np.array2string(rel, precision=4)}")
+    assert rel[-1] < rel[0] and rel[-1] < 0.02
+ax.set_xlabel("n (meridian quantum number)")
+ax.set_ylabel("|E_BS − E_axisym| / E_axisym")
+ax.set_title("oblate spheroid a = 1, c = 1/2, s = 1", fontsize=10)
+ax.legend(fontsize=8)
+save(fig, "06_bohr_sommerfeld_spheroid.png")
+"""),
+    ("md", r"""
+What to see: at fixed orbit the distance between the quantum centroid and the classical point
+falls with $\hbar$ — by 2.7 from $(20, 5)$ to $(80, 20)$, i.e. about $k^{-0.7}$, steepening
+toward $k^{-0.9}$ on the finer rungs of the full ladder — the quantum return time converges to
+the classical period (its deficit halves from $0.8\%$ to $0.4\%$ over the same step), and the
+ensemble mean is closer still and converges much faster (the single-orbit distance is a
+spreading effect the ensemble carries, what remains is the $O(\hbar^2)$ Moyal correction and
+sampling noise). On the spectrum side EBK on the sphere is exact up to the constant
+$\hbar^2/(8mR^2)$, and on the spheroid the Bohr–Sommerfeld error shrinks up each block's
+ladder.
+"""),
+]
+
 NOTEBOOKS = {
     "01_sphere_spectrum": NB01,
     "02_spheroids_and_torus": NB02,
     "03_classical_orbits": NB03,
     "04_packet_on_the_sphere": NB04,
+    "05_torus_drift": NB05,
+    "06_semiclassical_limit": NB06,
 }
 
 

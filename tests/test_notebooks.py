@@ -30,8 +30,13 @@ FIGURES = {
                                "02_eigenmodes.png"],
     "03_classical_orbits": ["03_sphere_orbits.png", "03_torus_drift.png"],
     "04_packet_on_the_sphere": ["04_packet_on_circle.png", "04_revival.png"],
+    "05_torus_drift": ["05_torus_drift.png", "05_torus_packet.png"],
+    "06_semiclassical_limit": ["06_distance_vs_hbar.png", "06_ebk_sphere.png",
+                               "06_bohr_sommerfeld_spheroid.png"],
 }
-SLOW: set[str] = set()      # notebooks whose fast mode still takes well over 20 s
+# the wave-packet notebooks: 20-45 s each in fast mode on the loaded 2-core machine (the
+# azimuthal eigenbasis of a k = 20-80 packet, hundreds of blocks); CI runs them all the same
+SLOW = {"04_packet_on_the_sphere", "05_torus_drift", "06_semiclassical_limit"}
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
