@@ -19,6 +19,7 @@ from quantum.semiclassical import (
     _packet_state,
     bohr_sommerfeld_levels,
     compare,
+    compare_levels,
     drift_rate,
     ebk_sphere_levels,
     ehrenfest_time,
@@ -305,3 +306,10 @@ def test_bohr_sommerfeld_on_the_torus_single_well():
     rel = np.abs(bs - exact) / exact
     assert len(bs) == 5 and np.all(rel < 3e-3)
     assert np.all(np.diff(rel[:4]) < 0)
+
+
+def test_compare_levels_on_the_sphere(sphere):
+    """compare_levels pairs Bohr–Sommerfeld with the axisym blocks: the EBK shift of 1/8."""
+    out = compare_levels(sphere, 1, [-1, 0, 2], 4)
+    for bs, exact in out.values():
+        assert np.allclose(bs - exact, EBK_SPHERE_SHIFT, atol=2e-4)
