@@ -67,12 +67,20 @@ def test_notebook_is_stored_without_outputs(name):
     assert len(md) >= 3 and "$" in md[0].source, f"{name}: explain it in prose, with equations"
 
 
+def _cells(nb) -> list[tuple[str, str]]:
+    return [(c.cell_type, c.source) for c in nb.cells]
+
+
 @pytest.mark.parametrize("name", sorted(FIGURES))
 def test_notebook_matches_its_builder(name):
-    text = (EXAMPLES / f"{name}.ipynb").read_text(encoding="utf-8")
-    assert text == _builder().render(name), (
+    # compared cell by cell (not as text), so that another nbformat version's JSON layout
+    # does not matter
+    stored = nbformat.read(EXAMPLES / f"{name}.ipynb", as_version=4)
+    built = nbformat.reads(_builder().render(name), as_version=4)
+    assert _cells(stored) == _cells(built), (
         f"examples/{name}.ipynb differs from examples/build_notebooks.py: edit the builder "
         "and run `python examples/build_notebooks.py`")
+    assert stored.metadata == built.metadata
 
 
 def _run(name: str, figures: Path, monkeypatch) -> float:
