@@ -492,11 +492,9 @@ def propagate_ensemble(manifold: Manifold, spin: Fraction | float, ensemble: Ens
             raise SemiclassicalError(f"the ensemble integration failed: {sol.message}")
         X = sol.y[:3 * n].T.reshape(len(times), n, 3)
         return R * X / np.linalg.norm(X, axis=2, keepdims=True)
-    from classical.mechanics import paper_spin
     from classical.trajectory import _frame_quality
 
-    rhs, _ = _chart_rhs(manifold, s, mass)
-    S12 = float(paper_spin(s, 2)[0])
+    rhs, S12 = _chart_rhs(manifold, s, mass)
     z0 = np.vstack([ensemble.coords.T, ensemble.velocity.T, np.full(n, S12)])
     sol = solve_ivp(rhs, (times[0], times[-1]), z0.ravel(), method="DOP853", t_eval=times,
                     rtol=rtol, atol=rtol)
@@ -532,8 +530,9 @@ def _packet_state(manifold: Manifold, spin, at, heading, wavenumber, width) -> C
 
 
 def axisym_m_max(manifold: Manifold, spin, at, wavenumber: float, width: float) -> int:
-    """A safe |m| bound for the packet: the canonical p_φ = ρπ_φ + sω_φ over the packet's
-    support (±8Δ in position, ±8/(2Δ) in momentum), plus a margin."""
+    """A safe |m| bound for the packet: |p_φ| = |ρπ_φ + sω_φ| ≤ ρ_max(|k| + 4/Δ) + |s|
+    (|ω_φ| = |ρ'|/√g_tt ≤ 1; momenta to 8 standard deviations ħ/(2Δ)), plus a margin;
+    blocks that carry nothing are pruned after the projection."""
     (lo, hi), _ = manifold.domain
     ts = np.linspace(lo, hi, 513)
     g = manifold.metric_at(ts, np.zeros_like(ts))
