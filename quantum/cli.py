@@ -22,7 +22,7 @@ __all__ = ["main", "build_parser", "SUBCOMMANDS"]
 PROG = "curvedspin"
 # sub-command name -> module in quantum.commands; the first is the default
 SUBCOMMANDS = {"eigs": "eigs", "surfaces": "surfaces", "evolve": "evolve",
-               "classical": "classical", "compare": "compare"}
+               "classical": "classical", "compare": "compare", "sweep": "sweep"}
 
 
 def build_parser() -> Parser:
