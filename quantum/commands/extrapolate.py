@@ -1,0 +1,88 @@
+"""``curvedspin eigs --extrapolate [RUNGS]``: Richardson-extrapolated multiplets.
+
+The ladder ends at ``--resolution`` (default: the method's) and halves h on each coarser rung:
+icosphere levels N−RUNGS+1 … N on the sphere and spheroids, N/2^(RUNGS−1) … N cells
+otherwise (see :mod:`quantum.extrapolate`). ``--json`` prints the finest rung's usual object
+with an ``extrapolation`` object added: ``levels, dof, multiplicities, energies,
+error_estimate, raw, raw_error_estimate, observed_order, exact, l, relative_error,
+raw_relative_error``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from .common import UsageError, atomic_write, progress, save_npz
+
+
+def run_extrapolation(args: argparse.Namespace) -> int:
+    """The --extrapolate branch of ``curvedspin eigs`` (outputs checked by the caller)."""
+    from classical.surfaces import make_surface
+    from quantum.discretisations import default_resolution
+    from quantum.extrapolate import ladder, richardson_spectrum
+
+    if args.mesh is not None:
+        raise UsageError("--extrapolate needs a catalogue surface (a refinement ladder), "
+                         "not a mesh file")
+    method = "mesh" if args.method == "auto" else args.method
+    if method not in ("mesh", "grid"):
+        raise UsageError(f"--extrapolate needs --method mesh or grid, not {method}")
+    if args.extrapolate < 2:
+        raise UsageError(f"--extrapolate needs at least 2 rungs, got {args.extrapolate}")
+    manifold = make_surface(args.surface, dict(args.param))
+    finest = (default_resolution(manifold, method) if args.resolution is None
+              else args.resolution)
+    levels = ladder(method, finest, args.extrapolate,
+                    icosphere=manifold.name in ("sphere", "spheroid"))
+    with progress(len(levels), args.quiet, f"{args.surface}: ladder {list(levels)}") as bar:
+        res = richardson_spectrum(args.surface, params=dict(args.param), spin=args.spin,
+                                  method=method, levels=levels, k=args.k, hbar=args.hbar,
+                                  mass=args.mass, spin_structure=args.spin_structure,
+                                  on_level=lambda i: bar.update())
+    top = res.finest
+    if args.out is not None:
+        payload = {"eigenvalues": top.eigenvalues, "eigenvectors": top.eigenvectors,
+                   "xyz": top.xyz, "mass": top.weights, "spin": float(top.spin),
+                   "exact": top.exact if top.exact is not None else np.array([]),
+                   "extrapolated_energies": res.energies, "error_estimate": res.error_estimate,
+                   "multiplicities": res.multiplicity, "levels": np.array(res.levels),
+                   "raw": res.raw}
+        save_npz(args.out, payload)
+    if args.plot is not None:
+        from quantum.plotting import plot_spectrum
+
+        atomic_write(args.plot, lambda tmp: plot_spectrum(top, tmp))
+    if args.json:
+        from .eigs import summary
+
+        print(json.dumps({**summary(top), "extrapolation": res.summary()}))
+    else:
+        print(format_extrapolation(res))
+    return 0
+
+
+def format_extrapolation(res) -> str:
+    """One row per multiplet: extrapolated energy, its estimated and (sphere) true error."""
+    lines = [f"{res.surface}, spin s = {res.spin}, method {res.method}: Richardson over "
+             f"resolutions {list(res.levels)} ({', '.join(f'{d:,}' for d in res.dof)} "
+             "unknowns)"]
+    head = (f"{'mult':>4} {'E (extrapolated)':>18} {'est. error':>10} {'finest raw':>14} "
+            f"{'order':>6}")
+    if res.exact is not None:
+        head = f"{'l':>5} " + head + f" {'exact E':>14} {'rel. error':>10} {'raw rel.':>9}"
+    lines.append(head)
+    rel, raw = res.relative_error, res.raw_relative_error
+    for j, E in enumerate(res.energies):
+        row = (f"{res.multiplicity[j]:>4} {E:>18.12f} {res.error_estimate[j]:>10.2e} "
+               f"{res.raw[-1, j]:>14.8f} {res.observed_order[j]:>6.2f}")
+        if res.exact is not None:
+            l = res.l[j]
+            l_text = f"{int(l)}" if float(l).is_integer() else f"{int(2 * l)}/2"
+            row = (f"{l_text:>5} " + row + f" {res.exact[j]:>14.8f} {rel[j]:>10.2e} "
+                   f"{raw[-1, j]:>9.2e}")
+        lines.append(row)
+    lines.append(f"total: {res.timings['total_s']:.2f} s")
+    return "\n".join(lines)
