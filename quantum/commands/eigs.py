@@ -47,6 +47,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, help="write eigenvalues, eigenvectors, xyz (.npz)")
     p.add_argument("--plot", type=Path, help="write a figure (.png, .pdf, .svg)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--extrapolate", type=int, nargs="?", const=3, default=None,
+                   metavar="RUNGS", help="Richardson-extrapolate the multiplets over RUNGS "
+                   "resolutions ending at --resolution, each halving h (default 3)")
     p.set_defaults(func=run)
 
 
@@ -60,6 +63,10 @@ def run(args: argparse.Namespace) -> int:
     if args.mesh is not None and (args.surface != "sphere" or args.param):
         raise UsageError("give either --mesh or --surface/--param, not both")
     label = args.mesh.name if args.mesh is not None else args.surface
+    if args.extrapolate is not None:
+        from .extrapolate import run_extrapolation
+
+        return run_extrapolation(args)
     with progress(1, args.quiet, f"{label}: eigenpairs") as bar:
         res = solve_spectrum(args.surface, params=dict(args.param), spin=args.spin,
                              method=args.method, resolution=args.resolution, k=args.k,
