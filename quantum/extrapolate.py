@@ -8,7 +8,7 @@ refinement the error of a level has an asymptotic expansion in even powers of th
 (measured: the once-extrapolated icosphere levels converge at order 4.0, so there is no h³
 term), and Richardson's tableau removes one power per column,
 
-    R_j(i) = R_{j−1}(i) + (R_{j−1}(i) − R_{j−1}(i−1)) / ((h_{i−1}/h_i)^{2j} − 1),
+    R_j(i) = R_{j−1}(i) + (R_{j−1}(i) − R_{j−1}(i−1)) / ((h_{i−j}/h_i)² − 1),
 
 R_0 the raw levels; the top of the tableau is the estimate and |R_top − R_{top−1}(finest)|
 its (conservative) error estimate. h = dof^{-1/2} (icosphere levels: ratio 2 to 1e-4).
@@ -120,18 +120,18 @@ def _rel(E: np.ndarray, exact: np.ndarray) -> np.ndarray:
     return np.abs(E - exact) / np.maximum(np.abs(exact), scale)
 
 
-def richardson_tableau(values: np.ndarray, h: np.ndarray,
-                       orders: Sequence[float] | None = None) -> list[np.ndarray]:
-    """Richardson's tableau of ``values`` (rungs × quantities) at spacings ``h`` (coarse to
-    fine): column c removes the h^{orders[c−1]} term (default 2, 4, 6, …)."""
+def richardson_tableau(values: np.ndarray, h: np.ndarray) -> list[np.ndarray]:
+    """Richardson's tableau of ``values`` (rungs × quantities, or rungs) at spacings ``h``
+    (coarse to fine): Neville's polynomial extrapolation to h = 0 in the variable h², so
+    column c is exact for E(h) = E + c₂h² + … + c_{2c}h^{2c}, whatever the rung ratios."""
     values = np.asarray(values, dtype=float)
-    h = np.asarray(h, dtype=float)
+    x = np.asarray(h, dtype=float) ** 2
     cols = [values]
-    for c in range(1, len(h)):
-        p = 2.0 * c if orders is None else float(orders[c - 1])
+    for c in range(1, len(x)):
         prev = cols[-1]
-        ratio = (h[c - 1:-1] / h[c:])[:, None] ** p if values.ndim == 2 else (
-            h[c - 1:-1] / h[c:]) ** p
+        ratio = x[:-c] / x[c:]
+        if values.ndim == 2:
+            ratio = ratio[:, None]
         cols.append(prev[1:] + (prev[1:] - prev[:-1]) / (ratio - 1.0))
     return cols
 
