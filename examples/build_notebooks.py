@@ -306,7 +306,7 @@ for i, (name, E) in enumerate(E0.items()):
         print(f"   E_0 / s^(2/3) = {np.round(E / sb ** (2 / 3), 4).tolist()}")
 ax.loglog(sb, 0.17 * sb ** (-1 / 3), "k--", lw=0.8, label="0.17 s^(-1/3)")
 ax.set_xlabel("s")
-ax.set_ylabel("E_0 / s   (dotted: K_min / 2)")
+ax.set_ylabel("E_0 / s   (dotted: K_min / 2, 1/8 for both spheroids)")
 ax.legend(fontsize=8)
 save(fig, "02_ground_level_large_s.png")
 tor = E0["torus (R = 2, r = 1)"] / sb ** (2 / 3)
@@ -883,8 +883,10 @@ classical actions, $J_\theta = \hbar(n + \frac12)$, $J_\phi = \hbar m$.
 S2 = sphere(1.0)
 """),
     ("code", """
-# fast mode: the acceptance pair only (the k = 80 packet is the expensive one)
-ladder = [(20, 5), (80, 20)] if FAST else [(10, 2.5), (20, 5), (40, 10), (80, 20), (160, 40)]
+# fast mode: the acceptance pair only (the k = 80 packet is the expensive one). The ladder
+# starts at k = 20: below it the width (0.42 at k = 10) exceeds the R/8 up to which the
+# normal-coordinate packet of quantum.packets is accurate.
+ladder = [(20, 5), (80, 20)] if FAST else [(20, 5), (40, 10), (80, 20), (160, 40)]
 rows = []
 print("   k      s     width   max distance   ensemble    spread(0)   T_q / T - 1")
 for k, s in ladder:
@@ -990,7 +992,7 @@ save(fig, "06_bohr_sommerfeld_spheroid.png")
     ("md", r"""
 What to see: at fixed orbit the distance between the quantum centroid and the classical point
 falls with $\hbar$ — by 2.7 from $(20, 5)$ to $(80, 20)$, i.e. about $k^{-0.7}$, steepening
-toward $k^{-0.9}$ on the finer rungs of the full ladder — the quantum return time converges to
+toward $k^{-0.9}$ at $k = 160$ — the quantum return time converges to
 the classical period (its deficit halves from $0.8\%$ to $0.4\%$ over the same step), and the
 ensemble mean is closer still and converges much faster (the single-orbit distance is a
 spreading effect the ensemble carries, what remains is the $O(\hbar^2)$ Moyal correction and
