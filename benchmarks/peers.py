@@ -444,7 +444,7 @@ def ratio_rows(rows: list[dict]) -> list[dict]:
     for spin, peer in pairs:
         for n in sizes:
             for th in threads:
-                wall, eig, acc = [], [], []
+                wall, eig, cpu, acc = [], [], [], []
                 for (t, s_, n_, th_, rep), r in idx.items():
                     if (t, s_, n_, th_) != (peer, spin, n, th):
                         continue
@@ -453,10 +453,12 @@ def ratio_rows(rows: list[dict]) -> list[dict]:
                         continue
                     wall.append(r["wall_s"] / c["wall_s"])
                     eig.append(r["eigs_s"] / c["eigs_s"])
+                    cpu.append(r["cpu_s"] / c["cpu_s"])
                     acc.append(r["err_l6"] / c["err_l6"] if c["err_l6"] > 0 else float("inf"))
                 if wall:
                     out.append({"spin": spin, "peer": peer, "vertices": n, "threads": th,
                                 "wall_ratio": _stats(wall), "eigs_ratio": _stats(eig),
+                                "cpu_ratio": _stats(cpu),
                                 "err_ratio": _stats(acc)[0], "pairs": len(wall)})
     return out
 
@@ -472,9 +474,9 @@ def write_markdown(summary: list[dict], ratios: list[dict], out: Path, meta: dic
              f"medians (min–max). Whole process: from process start, OBJ file as input, to "
              f"{meta['k']} eigenpairs. err(l=6): relative error of the level-6 mean.", "",
              "| tool | s | vertices | BLAS threads | runs | whole process (s) | start-up, "
-             "imports, output (s) | read + assembly (s) | eigenpairs (s) | peak RSS (MiB) | "
-             "err(l=6) |",
-             "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+             "imports, output (s) | read + assembly (s) | eigenpairs (s) | CPU time (s) | "
+             "peak RSS (MiB) | err(l=6) |",
+             "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     def cell(s: dict, key: str) -> str:
         return (f"{_fmt(s[key])} ({_fmt(s[key + '_min'])}–{_fmt(s[key + '_max'])})"
                 if s["ok"] > 1 else _fmt(s[key]))
@@ -482,21 +484,22 @@ def write_markdown(summary: list[dict], ratios: list[dict], out: Path, meta: dic
     for s in summary:
         if s["ok"] == 0:
             lines.append(f"| {s['tool']} | {s['spin']} | {s['vertices']:,} | {s['threads']} | "
-                         f"{s['runs']} | failed | | | | | |")
+                         f"{s['runs']} | failed | | | | | | |")
             continue
         lines.append(f"| {s['tool']} | {s['spin']} | {s['vertices']:,} | {s['threads']} | "
                      f"{s['ok']} | {cell(s, 'wall_s')} | {_fmt(s['startup_s'], 2)} | "
-                     f"{cell(s, 'assemble_s')} | {cell(s, 'eigs_s')} | "
+                     f"{cell(s, 'assemble_s')} | {cell(s, 'eigs_s')} | {_fmt(s['cpu_s'])} | "
                      f"{_fmt(s['maxrss_mib'], 4)} | {_fmt(s['err_l6'])} |")
     table = "\n".join(lines)
     rl = ["| s | peer | vertices | BLAS threads | peer / curvedspin, whole process | "
-          "eigenpairs only | err(l=6) peer / curvedspin |",
-          "| --- | --- | ---: | --- | ---: | ---: | ---: |"]
+          "eigenpairs only | whole-process CPU time | err(l=6) peer / curvedspin |",
+          "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: |"]
     for r in ratios:
-        w, e = r["wall_ratio"], r["eigs_ratio"]
+        w, e, c = r["wall_ratio"], r["eigs_ratio"], r["cpu_ratio"]
         rl.append(f"| {r['spin']} | {r['peer']} | {r['vertices']:,} | {r['threads']} | "
                   f"{w[0]:.2f} ({w[1]:.2f}–{w[2]:.2f}) | {e[0]:.2f} ({e[1]:.2f}–{e[2]:.2f}) | "
-                  f"{_fmt(r['err_ratio'])} |")
+                  f"{c[0]:.2f} ({c[1]:.2f}–{c[2]:.2f}) | "
+                  f"{_fmt(r['err_ratio'], 4)} |")
     ratio_table = "\n".join(rl)
     (out / "summary.md").write_text(table + "\n")
     (out / "ratios.md").write_text(
