@@ -214,7 +214,9 @@ def _main(argv: list[str] | None = None) -> int:
             args.write.mkdir(parents=True, exist_ok=True)
             write_problem(H, M, args.write)
             nev = args.k + max(6, args.k // 4)
-            print(" ".join(worker_command(args.write, nev, sigma, args.nproc or 1)))
+            _, env = _environment()
+            dirs = f"PETSC_DIR={env['PETSC_DIR']} SLEPC_DIR={env['SLEPC_DIR']}"
+            print(dirs, " ".join(worker_command(args.write, nev, sigma, args.nproc or 1)))
             return 0
         w, _ = eigensolve(H, M, args.k, sigma, nproc=args.nproc)
         t2 = time.perf_counter()
