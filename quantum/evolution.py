@@ -10,8 +10,9 @@
   (relative, in the M norm) and long times are split into sub-steps of ≤ 200 terms each.
   λ_max is the smaller of the Gershgorin bound and 1.02 × the Lanczos estimate.
 
-* :class:`Krylov` — one state evolved in its shift-invert Krylov space (Rayleigh–Ritz), with a
-  rigorous a-posteriori error bound; the cost follows the state's spectral content, not λ_max.
+* :class:`Krylov` — one state evolved in its shift-invert Krylov space (Rayleigh–Ritz),
+  grown until the state (or the autocorrelation) converges to ``tol``; the cost follows the
+  state's spectral content, not λ_max.
 * :class:`EigenDecomposition` — exact on a bundle by its full (dense) eigen-decomposition
   (small bundles: reference solutions).
 * :class:`AxisymExact` — exact on a surface of revolution by the azimuthal-block eigenbasis
@@ -184,31 +185,35 @@ class Chebyshev:
 
 
 class Krylov:
-    """Rational (shift-invert) Krylov propagation of one state ψ₀, with an error bound.
+    """Rational (shift-invert) Krylov propagation of one state ψ₀, error-controlled.
 
     The basis V_m (M-orthonormal) of K_m((H − σM)⁻¹M, ψ₀), σ < 0 below the spectrum, holds
     ψ₀'s low-energy content first; Rayleigh–Ritz on it gives pairs (θ_j, x_j) and
-    ψ_m(t) = Σ_j c_j e^{−iθ_j t/ħ} x_j with ψ₀ = Σ_j c_j x_j exactly. The error e = ψ − ψ_m
-    obeys iħMė = He + r(t), r = Σ_j c_j e^{−iθ_j t/ħ} r_j, r_j = Hx_j − θ_j Mx_j, so
+    ψ_m(t) = Σ_j c_j e^{−iθ_j t/ħ} x_j, with ψ₀ = Σ_j c_j x_j exactly. The basis grows in
+    blocks until the quantity that is asked for changes by less than ``tol`` (relative to
+    ‖ψ₀‖_M) between blocks, at every one of a few times up to ``t_max``: the state
+    (``target="state"``) or the autocorrelation ⟨ψ₀, Mψ(t)⟩ (``target="autocorrelation"``,
+    a Gauss-quadrature-like functional that converges about twice as fast). The rigorous
+    a-posteriori bound ‖ψ(t_max) − ψ_m(t_max)‖_M ≤ (t_max/ħ) Σ_j |c_j| ‖Hx_j − θ_j Mx_j‖_{M⁻¹}
+    (Duhamel) is reported as ``bound``; it is usually pessimistic by orders of magnitude.
 
-        ‖ψ(t) − ψ_m(t)‖_M ≤ (t/ħ) Σ_j |c_j| ‖r_j‖_{M⁻¹}         (Duhamel),
-
-    a rigorous a-posteriori bound. The basis grows in blocks until the bound at ``t_max`` is
-    below ``tol``. Unlike Chebyshev, the cost does not grow with the stiffest mode (λ_max ∝
-    h⁻²), only with ψ₀'s spectral content: long runs on fine meshes (e.g. revivals) are
-    cheap. One LU of H − σM, m solves, O(N m²) orthogonalisation, N m complex numbers.
-    Only states in the basis can be propagated: ``propagate``/``run`` accept ψ₀ itself.
+    Unlike Chebyshev, the cost does not grow with the stiffest mode (λ_max ∝ h⁻²), only with
+    ψ₀'s spectral content: long runs on fine meshes (revivals) are cheap. One LU of H − σM,
+    m solves, O(N m²) orthogonalisation, N·m complex numbers of memory. Only ψ₀ itself can be
+    propagated.
     """
 
     name = "krylov"
 
     def __init__(self, H, M, psi0: np.ndarray, t_max: float, *, hbar: float = 1.0,
-                 tol: float = 1e-8, block: int = 40, max_dim: int = 3000,
-                 sigma: float | None = None) -> None:
+                 tol: float = 1e-8, target: str = "state", block: int = 40,
+                 max_dim: int = 4000, sigma: float | None = None) -> None:
         from .spectrum import default_shift
 
         if not (math.isfinite(t_max) and t_max >= 0):
             raise EvolutionError(f"t_max must be a non-negative time, got {t_max:g}")
+        if target not in ("state", "autocorrelation"):
+            raise EvolutionError(f"target must be 'state' or 'autocorrelation', not {target!r}")
         self.hbar, self.tol, self.t_max = float(hbar), float(tol), float(t_max)
         H, M = sps.csr_matrix(H), sps.csr_matrix(M)
         n = H.shape[0]
@@ -226,47 +231,56 @@ class Krylov:
                     np.ascontiguousarray(b.imag))
             return lu.solve(b)
 
-        def minv_norm(r: np.ndarray) -> np.ndarray:      # ‖r_j‖_{M⁻¹}, columns
-            if diag:
-                return np.sqrt(np.sum(np.abs(r) ** 2 / m_diag[:, None], axis=0))
-            mlu = spla.splu(sps.csc_matrix(M, dtype=complex))
-            return np.sqrt(np.abs(np.einsum("ij,ij->j", r.conj(), mlu.solve(r))))
-
         psi0 = np.asarray(psi0, dtype=complex)
         nrm = math.sqrt(float(np.real(np.vdot(psi0, M @ psi0))))
         if not nrm > 0:
             raise EvolutionError("the Krylov propagator needs a nonzero initial state")
+        probe = self.t_max * np.array([0.25, 0.5, 0.75, 1.0]) / self.hbar
         V = np.empty((n, min(max_dim, n)), dtype=complex)
         V[:, 0] = psi0 / nrm
-        m, w = 1, V[:, 0]
-        self.bound = math.inf
+        m, w, last = 1, V[:, 0], None
+        self.change = math.inf
         while True:
-            target = min(m + block, V.shape[1])
-            while m < target:
+            target_dim = min(m + block, V.shape[1])
+            exhausted = False
+            while m < target_dim:
                 w = solve(M @ w)
                 for _ in range(2):                     # classical Gram–Schmidt, twice
                     w = w - V[:, :m] @ (V[:, :m].conj().T @ (M @ w))
                 beta = math.sqrt(max(float(np.real(np.vdot(w, M @ w))), 0.0))
-                if beta < 1e-13 * math.sqrt(n):        # an invariant subspace: exact
+                if beta < 1e-12:                       # an invariant subspace: exact
+                    exhausted = True
                     break
                 w = w / beta
                 V[:, m] = w
                 m += 1
             Vm = V[:, :m]
-            HV = H @ Vm
-            Hm = Vm.conj().T @ HV
+            Hm = Vm.conj().T @ (H @ Vm)
             theta, Y = np.linalg.eigh(0.5 * (Hm + Hm.conj().T))
-            X = Vm @ Y
-            R = HV @ Y - (M @ X) * theta
-            c = Y[0].conj() * nrm                      # ψ₀ = nrm·V e₁ = Σ c_j x_j
-            self.bound = self.t_max / self.hbar * float(np.sum(np.abs(c) * minv_norm(R)))
-            if self.bound <= self.tol * nrm or m < target or m >= V.shape[1]:
+            y0 = Y[0].conj()                            # V e₁ = Σ_j y0_j (V y_j)
+            phases = np.exp(-1j * np.outer(probe, theta))
+            if target == "state":     # coefficients in the basis V: same norm as the state
+                now = np.zeros((len(probe), V.shape[1]), dtype=complex)
+                now[:, :m] = (phases * y0) @ Y.T
+            else:
+                now = phases @ np.abs(y0) ** 2
+            if last is not None:
+                self.change = float(np.max(np.linalg.norm(np.atleast_2d(now - last), axis=-1)))
+            last = now
+            if self.change <= self.tol or exhausted or m >= V.shape[1]:
                 break
-        if self.bound > self.tol * nrm:
-            raise EvolutionError(f"the Krylov basis reached {m} vectors with an error bound "
-                                 f"{self.bound / nrm:.2g} > tol {self.tol:g} at t = "
-                                 f"{self.t_max:g}: shorten t_max, loosen tol or raise max_dim")
-        self.dim, self.theta, self.c, self._X = m, theta, c, X
+        if exhausted:
+            self.change = 0.0
+        if self.change > self.tol:
+            raise EvolutionError(f"the Krylov basis reached {m} vectors with a change "
+                                 f"{self.change:.2g} > tol {self.tol:g} at t ≤ {self.t_max:g}: "
+                                 "shorten t_max, loosen tol or raise max_dim")
+        X = Vm @ Y
+        R = H @ X - (M @ X) * theta
+        rn = (np.sqrt(np.sum(np.abs(R) ** 2 / m_diag[:, None], axis=0)) if diag else
+              np.linalg.norm(R, axis=0) / math.sqrt(float(np.min(m_diag))))
+        self.bound = self.t_max / self.hbar * float(np.sum(np.abs(y0) * rn))
+        self.dim, self.theta, self.c, self._X = m, theta, y0 * nrm, X
         self._psi0 = psi0
 
     @property
@@ -275,7 +289,7 @@ class Krylov:
         return np.abs(self.c) ** 2
 
     def autocorrelation(self, t: float) -> complex:
-        """⟨ψ₀, Mψ(t)⟩ = Σ_j |c_j|² e^{−iθ_j t/ħ} (error ≤ ‖ψ₀‖·bound)."""
+        """⟨ψ₀, Mψ(t)⟩ = Σ_j |c_j|² e^{−iθ_j t/ħ}."""
         return complex(np.sum(self.weights * np.exp(-1j * self.theta * float(t) / self.hbar)))
 
     def propagate(self, psi: np.ndarray, t: float) -> np.ndarray:

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
@@ -43,8 +44,9 @@ from classical.geometry import Manifold
 
 from .bundle import DiscreteBundle
 
-__all__ = ["PacketError", "ResolutionWarning", "node_frames", "shape_operator",
-           "check_centre", "packet_at_points", "gaussian_packet", "check_packet_resolution",
+__all__ = ["PacketError", "ResolutionWarning", "Centre", "chart_centre", "mesh_centre",
+           "node_frames", "shape_operator", "check_centre", "packet_at_points",
+           "gaussian_packet", "check_packet_resolution",
            "eigenstate", "superposition", "CUTOFF_WIDTHS", "MIN_POINTS_PER_WAVELENGTH",
            "WARN_POINTS_PER_WAVELENGTH"]
 
@@ -130,21 +132,119 @@ def shape_operator(manifold: Manifold, at: tuple[float, float], eps: float = 1e-
     return 0.5 * (S + S.T)
 
 
-def packet_at_points(manifold: Manifold, spin: Fraction | float, at: tuple[float, float],
-                     heading: float, wavenumber: float, width: float, xyz: np.ndarray,
-                     first: np.ndarray, normal: np.ndarray) -> np.ndarray:
+@dataclass(frozen=True)
+class Centre:
+    """Where a packet sits: its point ``xyz`` in R³, the tangent frame ``frame`` (3, 2) from
+    whose first column the heading is measured (toward the second), the unit ``normal``
+    (frame[:, 0] × frame[:, 1]) and the shape operator ``shape`` S_ab (2, 2) in that frame."""
+
+    xyz: np.ndarray
+    frame: np.ndarray
+    normal: np.ndarray
+    shape: np.ndarray
+
+
+def chart_centre(manifold: Manifold, at: tuple[float, float]) -> Centre:
+    """The centre at the chart point ``at``; the heading is measured from the coordinate
+    frame's e_1 (as for the classical command)."""
+    u = check_centre(manifold, at)
+    E = manifold.frame_vectors_at(np.array(u[0]), np.array(u[1]))
+    nc = np.cross(E[:, 0], E[:, 1])
+    return Centre(manifold.embed(np.array(u[0]), np.array(u[1])), E, nc / np.linalg.norm(nc),
+                  shape_operator(manifold, u))
+
+
+def _closest_on_triangles(p: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """Closest points to p on triangles (A, B, C) (T, 3 each), and their barycentric weights
+    (T, 3): minimise over the triangle by clamping the plane projection to it."""
+    e0, e1 = B - A, C - A
+    d = p - A
+    a, b, c = (np.einsum("tk,tk->t", x, y) for x, y in ((e0, e0), (e0, e1), (e1, e1)))
+    f, g = np.einsum("tk,tk->t", e0, d), np.einsum("tk,tk->t", e1, d)
+    det = np.maximum(a * c - b * b, 1e-300)
+    u, v = (c * f - b * g) / det, (a * g - b * f) / det
+    inside = (u >= 0) & (v >= 0) & (u + v <= 1)
+    best_w = np.stack([1 - u - v, u, v], axis=1)
+    best_x = A + u[:, None] * e0 + v[:, None] * e1
+    best_d = np.where(inside, np.linalg.norm(best_x - p, axis=1), np.inf)
+    for P, Q, iP, iQ in ((A, B, 0, 1), (B, C, 1, 2), (C, A, 2, 0)):       # the three edges
+        e = Q - P
+        t = np.clip(np.einsum("tk,tk->t", p - P, e) / np.maximum(
+            np.einsum("tk,tk->t", e, e), 1e-300), 0.0, 1.0)
+        x = P + t[:, None] * e
+        dist = np.linalg.norm(x - p, axis=1)
+        better = ~inside & (dist < best_d)
+        w = np.zeros((len(t), 3))
+        w[:, iP], w[:, iQ] = 1 - t, t
+        best_x[better], best_w[better], best_d[better] = x[better], w[better], dist[better]
+    return best_x, best_w
+
+
+def mesh_centre(bundle: DiscreteBundle, point: tuple[float, float, float]) -> Centre:
+    """The centre on a triangle mesh: ``point`` in R³ projected to the closest point of the
+    mesh (refused, with the numbers, if it lies farther than the local edge length).
+
+    The heading is measured from the tangent projection of −ẑ (on a sphere centred at the
+    origin that is e_θ, the sphere chart's e_1, so headings agree with ``--surface sphere``;
+    where the normal is within 2.6° of ±ẑ the projection of +x̂ is used instead) toward
+    normal × first. The normal is interpolated from the vertex normals; the shape operator
+    is a least-squares quadric fit to the vertices within three edge lengths.
+    """
+    from .discretisations.mesh import TriangleMesh, vertex_frames
+
+    p = np.asarray(point, float)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise PacketError(f"a packet centre on a mesh is a point x y z in R³, got {point}")
+    faces = np.asarray(bundle.info["faces"])
+    V = bundle.xyz
+    _, normals = vertex_frames(TriangleMesh(V, faces))
+    near = np.argsort(np.sum((V - p) ** 2, axis=1))[:8]
+    cand = np.flatnonzero(np.isin(faces, near).any(axis=1))
+    X, W = _closest_on_triangles(p, *(V[faces[cand, c]] for c in range(3)))
+    best = int(np.argmin(np.linalg.norm(X - p, axis=1)))
+    xc, f = X[best], faces[cand[best]]
+    h = float(np.max(np.linalg.norm(V[f] - V[np.roll(f, 1)], axis=1)))
+    off = float(np.linalg.norm(xc - p))
+    if off > h:
+        raise PacketError(f"the packet centre ({p[0]:g}, {p[1]:g}, {p[2]:g}) is {off:.3g} "
+                          f"off the mesh (edges there are {h:.3g} long): give a point on "
+                          "the surface")
+    n = W[best] @ normals[f]
+    n /= np.linalg.norm(n)
+    ref = np.array([0.0, 0.0, -1.0]) if abs(n[2]) < 0.999 else np.array([1.0, 0.0, 0.0])
+    e1 = ref - (ref @ n) * n
+    e1 /= np.linalg.norm(e1)
+    E = np.stack([e1, np.cross(n, e1)], axis=1)
+    ring = np.sum((V - xc) ** 2, axis=1) <= (3 * h) ** 2
+    ring &= normals @ n > 0.5
+    q = (V[ring] - xc) @ E
+    z = (V[ring] - xc) @ n
+    A = np.column_stack([np.ones(len(q)), q, 0.5 * q[:, 0] ** 2, q[:, 0] * q[:, 1],
+                         0.5 * q[:, 1] ** 2])
+    if len(q) < 8:
+        S = np.zeros((2, 2))                     # too few points for a quadric: flat
+    else:
+        c = np.linalg.lstsq(A, z, rcond=None)[0]
+        S = np.array([[c[3], c[4]], [c[4], c[5]]])
+    return Centre(xc, E, n, S)
+
+
+def packet_at_points(manifold: Manifold | Centre, spin: Fraction | float,
+                     at: tuple[float, float] | None, heading: float, wavenumber: float,
+                     width: float, xyz: np.ndarray, first: np.ndarray, normal: np.ndarray
+                     ) -> np.ndarray:
     """The (unnormalised) packet at points ``xyz`` (P, 3) whose frames have first axis
-    ``first`` and normal ``normal`` (P, 3): components in those frames (module doc)."""
+    ``first`` and normal ``normal`` (P, 3): components in those frames (module doc).
+
+    The centre is the chart point ``at`` of ``manifold``, or a :class:`Centre` given in
+    place of the manifold (``at`` is then ignored)."""
     if not (math.isfinite(width) and width > 0):
         raise PacketError(f"the packet width must be positive, got {width:g}")
     if not math.isfinite(wavenumber) or not math.isfinite(heading):
         raise PacketError("the wavenumber and the heading must be finite numbers")
-    u = check_centre(manifold, at)
-    xc = manifold.embed(np.array(u[0]), np.array(u[1]))
-    E = manifold.frame_vectors_at(np.array(u[0]), np.array(u[1]))
-    nc = np.cross(E[:, 0], E[:, 1])
-    nc /= np.linalg.norm(nc)
-    S = shape_operator(manifold, u)
+    centre = manifold if isinstance(manifold, Centre) else chart_centre(manifold, at)
+    xc, E, nc, S = centre.xyz, centre.frame, centre.normal, centre.shape
     s = float(spin)
     d = np.asarray(xyz, float) - xc
     chord = np.linalg.norm(d, axis=1)
@@ -242,24 +342,31 @@ def _follow_spin_structure(bundle: DiscreteBundle, spin: Fraction | float,
     return psi * sign
 
 
-def gaussian_packet(bundle: DiscreteBundle, manifold: Manifold, spin: Fraction | float,
-                    at: tuple[float, float], heading: float, wavenumber: float, width: float,
+def gaussian_packet(bundle: DiscreteBundle, manifold: Manifold | None, spin: Fraction | float,
+                    at: tuple[float, ...], heading: float, wavenumber: float, width: float,
                     *, frame_angles: np.ndarray | None = None,
                     check_resolution: bool = True) -> np.ndarray:
     """The packet on the bundle's unknowns (Dirichlet nodes removed), normalised in the M
     inner product: Σ M_i |ψ_i|² = 1.
 
-    ``frame_angles`` α_i: the node frames of this bundle are those of the discretisation
-    rotated by α_i (as after ``bundle.regauge(alpha)``); ψ_i then carries e^{−isα_i}.
+    ``at`` is the chart point (u¹, u²) of ``manifold``; for a mesh read from a file
+    (``manifold=None``) it is a point (x, y, z) in R³, projected onto the mesh, with the
+    heading measured as in :func:`mesh_centre`. ``frame_angles`` α_i: the node frames of
+    this bundle are those of the discretisation rotated by α_i (as after
+    ``bundle.regauge(alpha)``); ψ_i then carries e^{−isα_i}.
     """
     if not (math.isfinite(width) and width > 0):
         raise PacketError(f"the packet width must be positive, got {width:g}")
-    u = check_centre(manifold, at)
+    if manifold is None:
+        if bundle.info.get("method") != "mesh":
+            raise PacketError("a packet without a manifold needs a mesh bundle")
+        centre = mesh_centre(bundle, at)
+    else:
+        centre = chart_centre(manifold, at)
     if check_resolution:
-        check_packet_resolution(bundle, manifold.embed(np.array(u[0]), np.array(u[1])),
-                                wavenumber, width)
+        check_packet_resolution(bundle, centre.xyz, wavenumber, width)
     first, normal = node_frames(bundle, manifold)
-    psi = packet_at_points(manifold, spin, u, heading, wavenumber, width, bundle.xyz,
+    psi = packet_at_points(centre, spin, None, heading, wavenumber, width, bundle.xyz,
                            first, normal)
     if frame_angles is not None:
         psi = psi * np.exp(-1j * float(spin) * np.asarray(frame_angles, float))

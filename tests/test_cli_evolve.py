@@ -1,6 +1,7 @@
 """``curvedspin evolve``: outputs (npz / JSON keys), propagators, bad input → one line, exit 2."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -68,13 +69,44 @@ def test_exact_propagator_plot_and_movie(tmp_path, capsys):
     (["--movie", "x.mp4"], "ffmpeg"),
     (["--movie", "x.avi"], "must end in"),
     (["--propagator", "exact", "--surface", "graph"], "surface of revolution"),
-    (["--mesh", "x.obj"], "surface coordinates"),
+    (["--mesh", "x.obj"], "no such file"),
+    (["--mesh", "tet.obj"], "takes a point X Y Z"),
+    (["--at", "0", "0", "1"], "two surface coordinates"),
 ])
 def test_bad_input_is_one_line(tmp_path, capsys, monkeypatch, extra, message):
     monkeypatch.setattr("shutil.which", lambda name: None)
     monkeypatch.chdir(tmp_path)
+    (tmp_path / "tet.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n"
+                                      "f 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n")
     out = tmp_path / "never.npz"
     assert main([*BASE, "--resolution", "16", *extra, "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err and "Traceback" not in err
     assert not out.exists()
+
+
+def test_mesh_file(tmp_path, capsys):
+    """A mesh file: the centre is a point in R³ projected onto the mesh; heading and motion
+    agree with the same packet on --surface sphere (its chart centre (1.2, 0.5))."""
+    from quantum.discretisations.mesh import icosphere
+    from quantum.discretisations.meshfiles import write_mesh
+
+    obj, out = tmp_path / "ico.obj", tmp_path / "m.npz"
+    write_mesh(obj, icosphere(4))
+    t, p = 1.2, 0.5
+    at = [f"{x:.12f}" for x in (math.sin(t) * math.cos(p), math.sin(t) * math.sin(p),
+                                math.cos(t))]
+    tail = ["--heading", "0.3", "--wavenumber", "3", "--width", "0.3", "--t-end", "0.5",
+            "--samples", "6", "--quiet", "--propagator", "chebyshev", "--json"]
+    assert main(["evolve", "--mesh", str(obj), "--at", *at, *tail, "--out", str(out)]) == 0
+    mesh_run = json.loads(capsys.readouterr().out)
+    assert mesh_run["surface"] == "ico.obj" and mesh_run["dof"] == 2562
+    assert mesh_run["norm_drift"] < 1e-12
+    d = np.load(out)
+    assert {"t", "centroid_xyz", "norm", "energy", "density", "xyz", "faces"} <= set(d.files)
+    assert main(["evolve", "--at", str(t), str(p), "--method", "mesh", "--resolution", "4",
+                 *tail]) == 0
+    surface_run = json.loads(capsys.readouterr().out)
+    # same icosphere, centre within one edge: the final centroids agree to O(h²) of the
+    # chart-vs-flat-triangle centre offset (measured 3e-4)
+    assert np.allclose(mesh_run["final_centroid"], surface_run["final_centroid"], atol=3e-3)

@@ -14,6 +14,7 @@ from quantum.evolution import (
     CrankNicolson,
     EigenDecomposition,
     EvolutionError,
+    Krylov,
     check_times,
 )
 from quantum.observables import Recorder, centroid, density, energy, kinetic_momentum, norm
@@ -80,6 +81,28 @@ def test_chebyshev_agrees_with_exact(small):
         assert energy(H, M, out) == pytest.approx(energy(H, M, psi), rel=1e-10)
     back = ch.propagate(ch.propagate(psi, 1.0), -1.0)
     assert m_distance(b, back, psi) < 1e-9
+
+
+@pytest.mark.parametrize("target", ["state", "autocorrelation"])
+def test_krylov_agrees_with_exact(small, target):
+    """The shift-invert Krylov propagator against the dense eigen-decomposition: 1e-8 (the
+    issue's bar) with tol 1e-10 on the block-to-block change; its rigorous residual bound
+    holds (it is an upper bound on the true error)."""
+    b, H, M, psi, ref = small
+    kr = Krylov(H, M, psi, 2.0, tol=1e-10, target=target)
+    assert kr.dim <= H.shape[0]
+    for t in (0.3, 2.0):
+        exact = ref.propagate(psi, t)
+        ac = np.vdot(psi, M @ exact)
+        assert abs(kr.autocorrelation(t) - ac) < 1e-8
+        if target == "state":
+            assert m_distance(b, kr.propagate(psi, t), exact) < 1e-8
+    assert m_distance(b, kr.propagate(psi, 2.0), ref.propagate(psi, 2.0)) <= kr.bound + 1e-12
+    assert abs(kr.weights.sum() - 1) < 1e-12
+    with pytest.raises(EvolutionError, match="only the state"):
+        kr.propagate(2 * psi, 1.0)
+    with pytest.raises(EvolutionError, match="beyond"):
+        kr.propagate(psi, 3.0)
 
 
 def test_momentum_is_mass_times_centroid_velocity(small):

@@ -13,8 +13,10 @@ from quantum.observables import centroid, energy, kinetic_momentum, norm
 from quantum.packets import (
     PacketError,
     ResolutionWarning,
+    chart_centre,
     eigenstate,
     gaussian_packet,
+    mesh_centre,
     superposition,
 )
 
@@ -172,3 +174,26 @@ def test_eigenstates_and_superpositions(S2):
     psi = superposition(V, np.array([1, 0, 0, 1j, 0, 0, 0, 2.0]), M)
     assert norm(mesh3, psi) == pytest.approx(1.0, abs=1e-12)
     assert np.real(np.vdot(psi, H @ psi)) > E0
+
+
+@pytest.mark.parametrize("s", [0, 1, 0.5])
+def test_mesh_native_centre(S2, mesh4, s):
+    """A centre given as a point in R³ on a mesh (no manifold) reproduces the chart packet:
+    same frame (−ẑ projected = e_θ), shape operator −I/R from the quadric fit, overlap with
+    the chart-built packet 1 − O(h⁴) (the only difference is the centre's distance to the
+    flat triangles, ~h²/8)."""
+    c = chart_centre(S2, AT)
+    m = mesh_centre(mesh4, tuple(1.01 * c.xyz))           # slightly off, projected back
+    assert np.linalg.norm(m.xyz - c.xyz) < 2e-3
+    assert np.abs(m.frame - c.frame).max() < 2e-3
+    assert np.abs(m.shape + np.eye(2)).max() < 2e-2
+    a = gaussian_packet(mesh4, S2, s, AT, HEADING, 8.0, 0.2)
+    b = gaussian_packet(mesh4, None, s, tuple(c.xyz), HEADING, 8.0, 0.2)
+    assert abs(np.vdot(a, mesh4.mass * b)) > 1 - 1e-4
+
+
+def test_mesh_centre_bad_input(mesh4):
+    with pytest.raises(PacketError, match="off the mesh"):
+        mesh_centre(mesh4, (0.0, 0.0, 1.5))
+    with pytest.raises(PacketError, match="point x y z"):
+        mesh_centre(mesh4, (0.0, 1.0))

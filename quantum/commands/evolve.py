@@ -6,7 +6,9 @@
                       [--snapshots K] [--hbar H] [--mass M] [--json] [--out FILE.npz]
                       [--plot FILE.png] [--movie FILE.gif|FILE.mp4] [--quiet]
 
-Packets need surface coordinates (--at U V), so mesh files (--mesh) are refused for now.
+With --mesh FILE (a triangle mesh: OBJ, OFF, PLY, STL) the centre is a point --at X Y Z in
+R³, projected onto the mesh, and the heading is measured from the tangent projection of −ẑ
+(e_θ on a sphere about the origin, so headings agree with --surface sphere).
 """
 
 from __future__ import annotations
@@ -45,13 +47,15 @@ def _number(text: str) -> float:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evolve", help="evolve a Gaussian wave packet in time")
     add_surface_arguments(p)
-    p.add_argument("--mesh", type=Path, help="a mesh file (not supported: packets need "
-                   "surface coordinates)")
+    p.add_argument("--mesh", type=Path, help="a triangle mesh file instead of --surface "
+                   "(then --at X Y Z)")
     p.add_argument("--spin", default="0", help="spin weight s (default 0)")
-    p.add_argument("--at", nargs=2, type=_number, required=True, metavar=("U", "V"),
-                   help="packet centre in the surface's coordinates")
+    p.add_argument("--at", nargs="+", type=_number, required=True, metavar="U",
+                   help="packet centre: U V in the surface's coordinates, or X Y Z (a point "
+                   "projected onto the mesh) with --mesh")
     p.add_argument("--heading", type=_number, default=0.0,
-                   help="direction of motion: radians from e_1 toward e_2 (default 0)")
+                   help="direction of motion: radians from e_1 toward e_2 (default 0; "
+                   "with --mesh from the tangent projection of −z)")
     p.add_argument("--wavenumber", type=_number, default=0.0,
                    help="k: the packet's kinetic momentum is ħk (default 0)")
     p.add_argument("--width", type=_number, required=True,
@@ -92,8 +96,23 @@ def _check_args(args: argparse.Namespace) -> None:
         raise UsageError(f"--movie {args.movie}: MP4 needs ffmpeg, which is not installed "
                          "here; write a .gif instead")
     if args.mesh is not None:
-        raise UsageError("evolve needs surface coordinates for --at: use --surface (mesh "
-                         "files are not supported by evolve yet)")
+        if args.surface != "sphere" or args.param:
+            raise UsageError("give either --mesh or --surface/--param, not both")
+        if not args.mesh.is_file():
+            raise UsageError(f"--mesh {args.mesh}: no such file")
+        if len(args.at) != 3:
+            raise UsageError(f"with --mesh, --at takes a point X Y Z in R³, got {len(args.at)} "
+                             "numbers")
+        if args.propagator == "exact":
+            raise UsageError("--propagator exact needs a surface of revolution, not a mesh "
+                             "file: use cn or chebyshev")
+        if args.resolution is not None:
+            raise UsageError("--resolution does not apply to a mesh file")
+        if args.method == "grid":
+            raise UsageError("a mesh file is evolved by the mesh method, not grid")
+    elif len(args.at) != 2:
+        raise UsageError(f"--at takes the two surface coordinates U V, got {len(args.at)} "
+                         "numbers")
     if not (math.isfinite(args.width) and args.width > 0):
         raise UsageError(f"--width must be positive, got {args.width:g}")
     if args.snapshots < 0:
@@ -119,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
     from quantum.spin import parse_spin
 
     _check_args(args)
-    manifold = make_surface(args.surface, dict(args.param))
+    manifold = None if args.mesh is not None else make_surface(args.surface, dict(args.param))
     spin = parse_spin(args.spin)
     times = np.linspace(0.0, args.t_end, args.samples)
     snaps = _snapshot_indices(args.samples, args.snapshots)
@@ -167,14 +186,21 @@ def _run_bundle(args, manifold, spin, times, snaps) -> dict:
         icosphere = method == "mesh" and manifold.name in ("sphere", "spheroid")
         return discretise(manifold, method, args.resolution or (5 if icosphere else 64))
 
-    method = "grid" if args.method == "auto" else args.method
-    try:
-        bundle = build(method)
-    except GridError:
-        if args.method != "auto":
-            raise
+    if manifold is None:
+        from quantum.discretisations.mesh import mesh_bundle
+        from quantum.discretisations.meshfiles import read_mesh
+
         method = "mesh"
-        bundle = build(method)
+        bundle = mesh_bundle(read_mesh(args.mesh))
+    else:
+        method = "grid" if args.method == "auto" else args.method
+        try:
+            bundle = build(method)
+        except GridError:
+            if args.method != "auto":
+                raise
+            method = "mesh"
+            bundle = build(method)
     H, M = assemble(bundle, spin, hbar=args.hbar, mass=args.mass)
     psi = gaussian_packet(bundle, manifold, spin, tuple(args.at), args.heading,
                           args.wavenumber, args.width)
@@ -204,7 +230,7 @@ def _run_bundle(args, manifold, spin, times, snaps) -> dict:
     return {"data": data, "dof": bundle.dof, "method": method,
             "resolution": bundle.info.get("resolution"), "dt": dt,
             "timings": {"setup_s": setup, "evolve_s": time.perf_counter() - t1},
-            "title": f"{args.surface}, s = {spin}, {method}, {prop.name}"}
+            "title": f"{_name(args)}, s = {spin}, {method}, {prop.name}"}
 
 
 def _run_exact(args, manifold, spin, times, snaps) -> dict:
@@ -270,12 +296,16 @@ def _run_exact(args, manifold, spin, times, snaps) -> dict:
             "title": f"{args.surface}, s = {spin}, exact"}
 
 
+def _name(args: argparse.Namespace) -> str:
+    return args.surface if args.mesh is None else args.mesh.name
+
+
 def _summary(args, spin, result) -> dict:
     """The --json object (its keys are a contract for scripts)."""
     d = result["data"]
     norm, energy = d["norm"], d["energy"]
     return {
-        "surface": args.surface, "params": dict(args.param), "spin": str(spin),
+        "surface": _name(args), "params": dict(args.param), "spin": str(spin),
         "method": result["method"], "propagator": args.propagator,
         "resolution": result["resolution"], "dof": int(result["dof"]),
         "t_end": float(args.t_end), "samples": int(args.samples), "dt": result["dt"],
