@@ -55,7 +55,7 @@ def test_matches_scipy_mpi_two_ranks(problem):
     _check(H, M, w_ref, w, V)
 
 
-def test_real_symmetric_input_and_k_validation(problem):
+def test_real_symmetric_input_and_k_validation():
     # s = 0 gives a real matrix; the backend takes it as complex and agrees with scipy
     H, M = assemble(mesh_bundle(icosphere(2)), 0)
     w_ref, _ = lowest_eigenpairs(H, M, 9)
