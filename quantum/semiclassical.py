@@ -537,7 +537,10 @@ def axisym_m_max(manifold: Manifold, spin, at, wavenumber: float, width: float) 
     ts = np.linspace(lo, hi, 513)
     g = manifold.metric_at(ts, np.zeros_like(ts))
     rho_max = float(np.max(np.sqrt(np.abs(g[..., 1, 1]))))
-    return int(math.ceil((abs(wavenumber) + 4 / width) * rho_max + abs(float(spin))) + 8)
+    from .spin import parse_spin
+
+    s = abs(float(parse_spin(spin)))
+    return int(math.ceil((abs(wavenumber) + 4 / width) * rho_max + s) + 8)
 
 
 def axisym_resolution(manifold: Manifold, wavenumber: float, width: float) -> int:

@@ -313,3 +313,25 @@ def test_compare_levels_on_the_sphere(sphere):
     out = compare_levels(sphere, 1, [-1, 0, 2], 4)
     for bs, exact in out.values():
         assert np.allclose(bs - exact, EBK_SPHERE_SHIFT, atol=2e-4)
+
+
+@pytest.mark.parametrize("structure", ["pp", "ap", "aa"])
+def test_half_integer_packet_across_both_torus_seams(structure):
+    """s = 1/2 on the torus at (θ, φ) = (0.05, 0.03), astride both chart seams: for an
+    antiperiodic loop the chart window leaves a sign jump in the sampled packet (loss > 1e-2,
+    measured ~0.1), the packet-centred windows do not (≤ 1e-6; the t-wrap carries the
+    block functions' antiperiodic sign)."""
+    from quantum.semiclassical import axisym_m_max
+
+    M = make_surface("torus", {"R": 2, "r": 1})
+    at = (0.05, 0.03)
+    st = _packet_state(M, "1/2", at, 0.5, 2.0, 0.25)
+    mm = axisym_m_max(M, "1/2", at, 2.0, 0.25)
+    kw = dict(m_max=mm, resolution=64, spin_structure=structure, prune=1e-15)
+    good = AxisymExact(M, "1/2", st, phi_center=at[1], t_center=at[0], **kw)
+    assert good.projection_loss + good.pruned_weight < 1e-6
+    bad = AxisymExact(M, "1/2", st, **kw)
+    if structure == "pp":
+        assert bad.projection_loss < 1e-6
+    else:
+        assert bad.projection_loss > 1e-2
