@@ -82,8 +82,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--propagator", choices=("chebyshev", "cn"), default="chebyshev",
                    help="for grid/mesh (default chebyshev)")
     p.add_argument("--resolution", type=_count(1), default=None,
-                   help="axisym: basis functions per block (default 64); grid/mesh as for "
-                   "evolve")
+                   help="axisym: basis functions per block (default: from k and Δ, at "
+                   "least 64, raised until the packet is captured to 1e-6); grid/mesh as "
+                   "for evolve")
     p.add_argument("--ensemble", type=_count(0), default=512,
                    help="classical Wigner-ensemble members (default 512; 0: none)")
     p.add_argument("--seed", type=_count(0), default=0, help="ensemble seed (default 0)")
