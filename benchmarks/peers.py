@@ -367,8 +367,9 @@ def run_peers(args, paths: dict[int, Path], out: Path) -> list[dict]:
 
 
 def curvedspin_commit() -> str:
-    """HEAD of the curvedspin checkout, '+dirty' if its library code has local changes
-    (several people work in one tree: the library measured may be ahead of HEAD)."""
+    """HEAD of the curvedspin checkout, '+dirty:HASH' if its library code has local changes
+    (several people work in one tree: the library measured may be ahead of HEAD), HASH a
+    digest of that diff."""
     git = ["git", "-C", str(HERE.parent)]
     try:
         head = subprocess.run(git + ["rev-parse", "--short", "HEAD"], capture_output=True,
@@ -377,7 +378,12 @@ def curvedspin_commit() -> str:
                                capture_output=True, text=True).stdout.strip()
     except OSError:
         return ""
-    return head + ("+dirty" if dirty else "")
+    if not dirty:
+        return head
+    import hashlib
+    diff = subprocess.run(git + ["diff", "HEAD", "--", "quantum", "classical"],
+                          capture_output=True).stdout
+    return f"{head}+dirty:{hashlib.sha1(diff).hexdigest()[:8]}"   # names the working tree
 
 
 def read_runs(out: Path) -> list[dict]:
