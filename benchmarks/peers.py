@@ -334,7 +334,6 @@ def loadavg() -> float:
 def run_peers(args, paths: dict[int, Path], out: Path) -> list[dict]:
     rows: list[dict] = []
     csv_path = out / f"runs{'-' + args.tag if args.tag else ''}.csv"
-    commit = curvedspin_commit()
     n_tools = len(TOOLS)
     total = args.reps * len(args.threads) * len(paths) * n_tools
     done = 0
@@ -348,6 +347,7 @@ def run_peers(args, paths: dict[int, Path], out: Path) -> list[dict]:
                     for pos, (tool, spin, _, _) in enumerate(order):
                         started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
                         load = loadavg()
+                        commit = curvedspin_commit()       # the tree may change mid-run
                         row = one_run(tool, spin, mesh, args.k, threads, args.timeout)
                         row.update(tool=tool, spin=spin, vertices=row.get("vertices", n),
                                    threads=threads, rep=rep, position=pos, load1=load,
@@ -568,7 +568,7 @@ def plot(summary: list[dict], out: Path, meta: dict) -> None:
 def run_axisym(args, out: Path) -> dict:
     """curvedspin's axisym path vs Dedalus on the unit sphere, s = 1, 48 levels (l ≤ 6)."""
     k = 48
-    res: dict = {"k": k, "reps": args.reps}
+    res: dict = {"k": k, "reps": args.reps, "commit_start": curvedspin_commit()}
     env = thread_env("1")
     me = str(Path(__file__).resolve())
     cs, dd, whole = [], [], []
@@ -614,6 +614,7 @@ def run_axisym(args, out: Path) -> dict:
             "subproblems": dd[0]["subproblems"],
             "max_rel_error": max(d["max_rel_error"] for d in dd), "levels": dd[0]["levels"]}
     res["whole_process_s"] = _stats(whole)
+    res["commit_end"] = curvedspin_commit()
     res["whole_process_cmd"] = ("curvedspin eigs --surface sphere --method axisym --spin 1 "
                                 f"--k {k} --json --quiet")
     res["imports"] = import_profile(k, env)
