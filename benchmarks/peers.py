@@ -300,6 +300,8 @@ def one_run(tool: str, spin: int, mesh: Path, k: int, threads: str, timeout: flo
     row = {"wall_s": r["wall_s"], "cpu_s": r["cpu_s"], "maxrss_mib": r["maxrss_mib"],
            "status": "timeout" if r["timed_out"] else ("ok" if r["returncode"] == 0
                                                        else f"exit {r['returncode']}")}
+    if row["status"] == "timeout":
+        row["status"] = f"timeout > {timeout:g} s"
     if row["status"] != "ok":
         row["error"] = r["stderr"].strip().splitlines()[-1] if r["stderr"].strip() else ""
         return row
@@ -419,7 +421,8 @@ def summarise(rows: list[dict], out: Path) -> list[dict]:
                                                                 kv[0][2])):
         ok = [r for r in rs if r["status"] == "ok"]
         s = {"tool": tool, "spin": spin, "vertices": n, "threads": threads,
-             "runs": len(rs), "ok": len(ok)}
+             "runs": len(rs), "ok": len(ok),
+             "failures": "; ".join(sorted({r["status"] for r in rs if r["status"] != "ok"}))}
         for r in ok:
             r["startup_s"] = r["wall_s"] - r["assemble_s"] - r["eigs_s"]
         for key in ("wall_s", "startup_s", "assemble_s", "eigs_s", "maxrss_mib", "cpu_s"):
@@ -490,7 +493,7 @@ def write_markdown(summary: list[dict], ratios: list[dict], out: Path, meta: dic
     for s in summary:
         if s["ok"] == 0:
             lines.append(f"| {s['tool']} | {s['spin']} | {s['vertices']:,} | {s['threads']} | "
-                         f"{s['runs']} | failed | | | | | | |")
+                         f"0 of {s['runs']} | {s['failures']} | | | | | | |")
             continue
         lines.append(f"| {s['tool']} | {s['spin']} | {s['vertices']:,} | {s['threads']} | "
                      f"{s['ok']} | {cell(s, 'wall_s')} | {_fmt(s['startup_s'], 2)} | "
@@ -505,7 +508,7 @@ def write_markdown(summary: list[dict], ratios: list[dict], out: Path, meta: dic
         rl.append(f"| {r['spin']} | {r['peer']} | {r['vertices']:,} | {r['threads']} | "
                   f"{w[0]:.2f} ({w[1]:.2f}–{w[2]:.2f}) | {e[0]:.2f} ({e[1]:.2f}–{e[2]:.2f}) | "
                   f"{c[0]:.2f} ({c[1]:.2f}–{c[2]:.2f}) | "
-                  f"{_fmt(r['err_ratio'], 4)} |")
+                  f"{r['err_ratio']:.4f} |")
     ratio_table = "\n".join(rl)
     (out / "summary.md").write_text(table + "\n")
     (out / "ratios.md").write_text(
