@@ -38,7 +38,7 @@ from scipy.special import jv
 from classical.errors import CurvedspinError
 
 __all__ = ["EvolutionError", "CrankNicolson", "Chebyshev", "Krylov", "EigenDecomposition",
-           "AxisymExact",
+           "AxisymExact", "cn_energy",
            "check_times", "DENSE_LIMIT"]
 
 DENSE_LIMIT = 4000   # unknowns up to which EigenDecomposition diagonalises densely
@@ -67,6 +67,13 @@ def _progress(total: int, quiet: bool, desc: str):
 
     return tqdm(total=total, desc=desc, disable=quiet or not sys.stderr.isatty(),
                 leave=False, file=sys.stderr)
+
+
+def cn_energy(E: np.ndarray, dt: float, hbar: float = 1.0) -> np.ndarray:
+    """The energy a Crank–Nicolson step of size dt gives the level E: its step operator
+    (M + iHdt/2ħ)⁻¹(M − iHdt/2ħ) multiplies that eigenvector by e^{−2i arctan(E dt/2ħ)}, so
+    the effective energy is (2ħ/dt) arctan(E dt/2ħ) = E − E³dt²/12ħ² + … (order 2)."""
+    return 2 * hbar / dt * np.arctan(np.asarray(E) * dt / (2 * hbar))
 
 
 class CrankNicolson:
@@ -236,7 +243,9 @@ class Krylov:
         if not nrm > 0:
             raise EvolutionError("the Krylov propagator needs a nonzero initial state")
         probe = self.t_max * np.array([0.25, 0.5, 0.75, 1.0]) / self.hbar
-        V = np.empty((n, min(max_dim, n)), dtype=complex)
+        # column-major: appending a basis vector touches only its own pages, so memory grows
+        # with the basis actually built, not with max_dim
+        V = np.empty((n, min(max_dim, n)), dtype=complex, order="F")
         V[:, 0] = psi0 / nrm
         m, w, last = 1, V[:, 0], None
         self.change = math.inf
@@ -288,9 +297,12 @@ class Krylov:
         """|c_j|²: ψ₀'s weight on each Ritz vector (sums to ‖ψ₀‖²_M)."""
         return np.abs(self.c) ** 2
 
-    def autocorrelation(self, t: float) -> complex:
-        """⟨ψ₀, Mψ(t)⟩ = Σ_j |c_j|² e^{−iθ_j t/ħ}."""
-        return complex(np.sum(self.weights * np.exp(-1j * self.theta * float(t) / self.hbar)))
+    def autocorrelation(self, t: float, cn_dt: float | None = None) -> complex:
+        """⟨ψ₀, Mψ(t)⟩ = Σ_j |c_j|² e^{−iθ_j t/ħ}; with ``cn_dt``, the autocorrelation of
+        Crank–Nicolson with that step instead (t a multiple of it): the Cayley step has the
+        same eigenvectors and the phase 2 arctan(θ dt/2ħ) per step (:func:`cn_energy`)."""
+        theta = self.theta if cn_dt is None else cn_energy(self.theta, cn_dt, self.hbar)
+        return complex(np.sum(self.weights * np.exp(-1j * theta * float(t) / self.hbar)))
 
     def propagate(self, psi: np.ndarray, t: float) -> np.ndarray:
         if psi is not self._psi0 and not np.array_equal(psi, self._psi0):

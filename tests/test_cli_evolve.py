@@ -46,6 +46,28 @@ def test_chebyshev_on_a_mesh_text_report(capsys):
     assert "norm drift" in text
 
 
+def test_krylov_matches_chebyshev(capsys):
+    """--propagator krylov (state converged to 1e-6) and chebyshev (1e-12) on one packet."""
+    runs = []
+    for prop in ("krylov", "chebyshev"):
+        assert main([*BASE, "--resolution", "16", "--propagator", prop, "--json"]) == 0
+        runs.append(json.loads(capsys.readouterr().out))
+    assert runs[0]["propagator"] == "krylov" and runs[0]["norm_drift"] < 1e-10
+    assert np.allclose(runs[0]["final_centroid"], runs[1]["final_centroid"], atol=1e-5)
+
+
+def test_exact_half_integer_packet_across_the_seam(capsys):
+    """A half-integer packet centred on φ = 0 (the chart's seam): the exact propagator's
+    windows are centred on the packet, so nothing is lost to the sign jump."""
+    argv = ["evolve", "--at", "1.2", "0.0", "--spin", "1/2", "--wavenumber", "3",
+            "--width", "0.3", "--t-end", "0.3", "--samples", "3", "--propagator", "exact",
+            "--json", "--quiet"]
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert "capture" not in captured.err
+    assert json.loads(captured.out)["norm_drift"] < 1e-10
+
+
 def test_exact_propagator_plot_and_movie(tmp_path, capsys):
     png, gif = tmp_path / "d.png", tmp_path / "d.gif"
     argv = ["evolve", "--at", "1.2", "0.5", "--wavenumber", "2", "--width", "0.4",

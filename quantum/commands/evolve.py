@@ -2,7 +2,8 @@
 
     curvedspin evolve [--surface NAME --param KEY=VALUE ...] --spin S --at U V --heading A
                       --wavenumber K --width W --t-end T [--dt DT] [--samples N]
-                      [--method auto|grid|mesh] [--resolution N] [--propagator cn|chebyshev|exact]
+                      [--method auto|grid|mesh] [--resolution N]
+                      [--propagator cn|chebyshev|krylov|exact]
                       [--snapshots K] [--hbar H] [--mass M] [--json] [--out FILE.npz]
                       [--plot FILE.png] [--movie FILE.gif|FILE.mp4] [--quiet]
 
@@ -32,7 +33,8 @@ from .common import (
 )
 
 MOVIE_FORMATS = (".gif", ".mp4")
-PROPAGATORS = ("cn", "chebyshev", "exact")
+PROPAGATORS = ("cn", "chebyshev", "krylov", "exact")
+KRYLOV_TOL = 1e-6   # on the state, relative, block to block (evolution.Krylov)
 
 
 def _number(text: str) -> float:
@@ -72,8 +74,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resolution", type=int, default=None, help="grid/mesh resolution (as "
                    "for eigs; default 64 for grid, 5 for icosphere meshes)")
     p.add_argument("--propagator", default="cn", choices=PROPAGATORS,
-                   help="cn (Crank–Nicolson), chebyshev (error 1e-12 per sample), exact "
-                   "(surfaces of revolution: azimuthal-block eigenbasis)")
+                   help="cn (Crank–Nicolson), chebyshev (error 1e-12 per sample), krylov "
+                   "(shift-invert Krylov space of the packet, state converged to 1e-6: long "
+                   "runs on fine meshes), exact (surfaces of revolution: azimuthal-block "
+                   "eigenbasis)")
+    p.add_argument("--spin-structure", default=None, choices=("pp", "pa", "ap", "aa"),
+                   help="spinor periodicity round the two coordinate loops of a torus-like "
+                   "surface, as for eigs (default pp); half-integer spin only")
     p.add_argument("--hbar", type=positive_float, default=1.0, help="ħ (default 1)")
     p.add_argument("--mass", type=positive_float, default=1.0, help="m (default 1)")
     p.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
@@ -108,6 +115,9 @@ def _check_args(args: argparse.Namespace) -> None:
                              "file: use cn or chebyshev")
         if args.resolution is not None:
             raise UsageError("--resolution does not apply to a mesh file")
+        if args.spin_structure not in (None, "pp"):
+            raise UsageError("--spin-structure applies to catalogue surfaces; a mesh file "
+                             "gets the spin structure of its dual spanning tree")
         if args.method == "grid":
             raise UsageError("a mesh file is evolved by the mesh method, not grid")
     elif len(args.at) != 2:
@@ -176,7 +186,7 @@ def _run_bundle(args, manifold, spin, times, snaps) -> dict:
     from quantum.bundle import assemble
     from quantum.discretisations import discretise
     from quantum.discretisations.grid import GridError
-    from quantum.evolution import Chebyshev, CrankNicolson
+    from quantum.evolution import Chebyshev, CrankNicolson, Krylov
     from quantum.observables import Recorder, project_to_surface
     from quantum.packets import gaussian_packet
 
@@ -184,7 +194,8 @@ def _run_bundle(args, manifold, spin, times, snaps) -> dict:
 
     def build(method: str):
         icosphere = method == "mesh" and manifold.name in ("sphere", "spheroid")
-        return discretise(manifold, method, args.resolution or (5 if icosphere else 64))
+        return discretise(manifold, method, args.resolution or (5 if icosphere else 64),
+                          args.spin_structure)
 
     if manifold is None:
         from quantum.discretisations.mesh import mesh_bundle
@@ -214,7 +225,8 @@ def _run_bundle(args, manifold, spin, times, snaps) -> dict:
         prop = CrankNicolson(H, M, dt, hbar=args.hbar)
     else:
         dt = None
-        prop = Chebyshev(H, M, hbar=args.hbar)
+        prop = Chebyshev(H, M, hbar=args.hbar) if args.propagator == "chebyshev" else \
+            Krylov(H, M, psi, float(args.t_end), hbar=args.hbar, tol=KRYLOV_TOL)
     setup = time.perf_counter() - t0
     rec = Recorder(bundle, H, M, spin, hbar=args.hbar, snapshot_indices=snaps)
     t1 = time.perf_counter()
@@ -260,8 +272,12 @@ def _run_exact(args, manifold, spin, times, snaps) -> dict:
                                 args.width, manifold.embed(T, P).reshape(-1, 3),
                                 E[..., 0].reshape(-1, 3), n.reshape(-1, 3)).reshape(T.shape)
 
+    # sample windows centred on the packet: a half-integer packet's sign jump at the seam
+    # then falls where it vanishes
     ex = AxisymExact(manifold, spin, state, m_max=m_max, hbar=args.hbar, mass=args.mass,
-                     resolution=64)
+                     resolution=64, spin_structure=args.spin_structure or "pp",
+                     phi_center=float(args.at[1]),
+                     t_center=float(args.at[0]) if manifold.periodic[0] else None)
     if ex.projection_loss > 1e-8:
         warnings.warn(f"the azimuthal blocks capture the packet only to "
                       f"{ex.projection_loss:.2g} (|m| ≤ {m_max})", stacklevel=2)
