@@ -103,13 +103,17 @@ def solve_spectrum(surface: str | Manifold = "sphere", *,
                    resolution: int | None = None, k: int = 20, hbar: float = 1.0,
                    mass: float = 1.0, spin_structure: str | None = None,
                    mesh: str | Path | None = None,
-                   group_rtol: float | None = None) -> SpectrumResult:
+                   group_rtol: float | None = None, solver: str = "auto",
+                   memory_report=None) -> SpectrumResult:
     """The k lowest levels of Ĥ = (ħ²/2m) D*D for spin weight s.
 
     ``surface`` is a catalogue name (parameters in ``params``) or a Manifold; ``mesh`` a
     triangle mesh file instead (OBJ, OFF, PLY, STL). ``spin_structure`` ("pp", "pa", "ap",
     "aa") chooses the spinor periodicity round the two coordinate loops of a torus-like
-    surface (default "pp"); surfaces with poles have only one.
+    surface (default "pp"); surfaces with poles have only one. ``solver`` picks the sparse
+    eigen-solver of grid and mesh (auto, lanczos, arpack, dense, slepc: see
+    :mod:`quantum.spectrum`); ``memory_report``, a callable, receives a one-line memory
+    estimate before a large solve (see :func:`quantum.discretisations.check_fits`).
     """
     s = parse_spin(spin)
     k = _check_positive_int("k", k)
@@ -130,7 +134,7 @@ def solve_spectrum(surface: str | Manifold = "sphere", *,
         res = _solve_axisym(manifold, s, k, resolution, hbar, mass, spin_structure, t0)
     else:
         res = _solve_bundle(manifold, mesh, meth, s, k, resolution, hbar, mass,
-                            spin_structure, t0)
+                            spin_structure, t0, solver, memory_report)
     res.surface, res.params = name, values
     rtol = GROUP_RTOL[meth] if group_rtol is None else group_rtol
     res.multiplets = group_multiplets(res.eigenvalues, rtol)
@@ -142,10 +146,12 @@ def solve_spectrum(surface: str | Manifold = "sphere", *,
 
 def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: str,
                   s: Fraction, k: int, resolution: int | None, hbar: float, mass: float,
-                  spin_structure: str | None, t0: float) -> SpectrumResult:
+                  spin_structure: str | None, t0: float, solver: str = "auto",
+                  memory_report=None) -> SpectrumResult:
     from .discretisations.mesh import mesh_bundle, total_holonomy
 
     info: dict = {}
+    timings: dict[str, float] = {}
     if mesh is not None:
         from .discretisations.meshfiles import read_mesh
 
@@ -154,30 +160,44 @@ def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: st
         if spin_structure not in (None, "pp"):
             raise CurvedspinError("--spin-structure applies to catalogue surfaces; a mesh "
                                   "file gets the spin structure of its dual spanning tree")
-        bundle = mesh_bundle(read_mesh(mesh))
+        tr = time.perf_counter()
+        surface_mesh = read_mesh(mesh)
+        timings["read_s"] = time.perf_counter() - tr
+        check_fits(None, "mesh", None, k, dof=surface_mesh.n_vertices, spin=s,
+                   report=memory_report)
+        bundle = mesh_bundle(surface_mesh)
         res = None
     else:
         res = default_resolution(manifold, method) if resolution is None else resolution
-        check_fits(manifold, method, res, k)
+        check_fits(manifold, method, res, k, spin=s, report=memory_report)
         bundle = discretise(manifold, method, res, spin_structure)
     if method == "mesh":
         info["euler_characteristic"] = bundle.info["euler_characteristic"]
         info["total_holonomy"] = total_holonomy(bundle)
         info["closed"] = bundle.info["closed"]
     info["spin_structure"] = bundle.info.get("spin_structure", spin_structure or "pp")
+    ta = time.perf_counter()
     H, M = assemble(bundle, s, hbar=hbar, mass=mass)
     if k > H.shape[0]:
         raise CurvedspinError(f"k = {k} exceeds the {H.shape[0]} unknowns of this resolution")
     t1 = time.perf_counter()
-    w, v = lowest_eigenpairs(H, M, k)
-    t2 = time.perf_counter()
+    timings["bundle_s"] = ta - t0 - timings.get("read_s", 0.0)
+    timings["matrices_s"] = t1 - ta
     free = slice(None) if bundle.dirichlet is None else ~bundle.dirichlet
+    solve_info: dict = {}
+    w, v = lowest_eigenpairs(H, M, k, solver=solver, coords=bundle.xyz[free],
+                             info=solve_info)
+    t2 = time.perf_counter()
+    for key in ("factor_s", "iterate_s", "rayleigh_ritz_s"):
+        if key in solve_info:
+            timings[key] = solve_info[key]
+    info["solver"] = {key: val for key, val in solve_info.items() if not key.endswith("_s")}
     return SpectrumResult(
         surface="", params={}, spin=s, method=method, resolution=res, dof=H.shape[0],
         eigenvalues=w, eigenvectors=v, xyz=bundle.xyz[free], weights=bundle.mass[free],
         multiplets=[], bundle=bundle,
         faces=bundle.info.get("faces") if bundle.dirichlet is None else None,
-        timings={"assemble_s": t1 - t0, "solve_s": t2 - t1}, info=info,
+        timings={"assemble_s": t1 - t0, "solve_s": t2 - t1, **timings}, info=info,
     )
 
 

@@ -46,7 +46,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--out", type=Path, help="write eigenvalues, eigenvectors, xyz (.npz)")
     p.add_argument("--plot", type=Path, help="write a figure (.png, .pdf, .svg)")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--quiet", action="store_true", help="no progress output (and no memory "
+                   "estimate line)")
+    p.add_argument("--solver", default="auto",
+                   choices=("auto", "lanczos", "arpack", "dense", "slepc"),
+                   help="sparse eigen-solver of grid and mesh: auto = dense up to 1500 "
+                   "unknowns, else lanczos (block Lanczos, nested-dissection LU); arpack = "
+                   "scipy eigsh; slepc = PETSc/SLEPc (see README)")
     p.add_argument("--extrapolate", type=int, nargs="?", const=3, default=None,
                    metavar="RUNGS", help="Richardson-extrapolate the multiplets over RUNGS "
                    "resolutions ending at --resolution, each halving h (default 3)")
@@ -71,7 +77,9 @@ def run(args: argparse.Namespace) -> int:
         res = solve_spectrum(args.surface, params=dict(args.param), spin=args.spin,
                              method=args.method, resolution=args.resolution, k=args.k,
                              hbar=args.hbar, mass=args.mass,
-                             spin_structure=args.spin_structure, mesh=args.mesh)
+                             spin_structure=args.spin_structure, mesh=args.mesh,
+                             solver=args.solver,
+                             memory_report=None if args.quiet else _report)
         bar.update()
     if args.out is not None:
         payload = {"eigenvalues": res.eigenvalues, "eigenvectors": res.eigenvectors,
@@ -90,6 +98,12 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_table(res))
     return 0
+
+
+def _report(line: str) -> None:
+    import sys
+
+    print(f"curvedspin: {line}", file=sys.stderr, flush=True)
 
 
 def summary(res) -> dict:

@@ -14,19 +14,21 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 
 from classical.errors import CurvedspinError
 from classical.geometry import Manifold
 
 from ..bundle import DiscreteBundle
 from .grid import GridError, grid_bundle, grid_shape
-from .mesh import MeshError, TriangleMesh, icosphere, mesh_bundle
+from .mesh import MeshError, TriangleMesh, geodesic_sphere, icosphere, mesh_bundle
 from .surface_mesh import mesh_surface, surface_mesh_bundle
 
 __all__ = ["METHODS", "DEFAULT_RESOLUTION", "DiscretisationError", "discretise",
            "default_resolution", "estimate_dof", "estimate_memory", "available_memory",
-           "check_fits", "grid_bundle", "mesh_bundle", "mesh_surface", "surface_mesh_bundle",
-           "icosphere", "TriangleMesh", "GridError", "MeshError"]
+           "check_fits", "LARGE_SOLVE", "grid_bundle", "mesh_bundle", "mesh_surface",
+           "surface_mesh_bundle", "icosphere", "geodesic_sphere", "TriangleMesh", "GridError",
+           "MeshError"]
 
 METHODS = ("grid", "mesh", "axisym")
 DEFAULT_RESOLUTION = {"grid": 128, "mesh": 6, "mesh-structured": 96}
@@ -66,19 +68,32 @@ def estimate_dof(manifold: Manifold | None, method: str, resolution: int) -> int
     raise DiscretisationError(f"unknown method {method!r} (known: {', '.join(METHODS)})")
 
 
-def estimate_memory(dof: int, k: int) -> int:
-    """Bytes for H, M, the LU factors and the Krylov basis of a k-eigenpair solve.
+# calibration of estimate_memory (see README, "Eigen-solver"): peak RSS of `curvedspin eigs
+# --mesh` (s = 1, k = 50, lanczos) measured by getrusage at 40,962 / 163,842 / 655,362 /
+# 1,004,892 vertices; the LU fill of the nested-dissection ordering grows like N log₂N
+_FILL_PER_DOF_LOG2 = 7.0         # L + U entries per unknown and per log₂N (4.2M at 40,962)
+_BYTES_BASE = 600e6              # interpreter, numpy/scipy, the mesh reader's text buffers
+_BYTES_PER_DOF = 2500            # mesh, halfedge arrays, bundle, H and M (complex CSR), temps
+LARGE_SOLVE = 200_000            # unknowns above which the estimate is reported
 
-    The fill of SuperLU's COLAMD factorisation of a 2D Laplacian grows like N log N: 175
-    complex entries per unknown were measured at 40,962 unknowns (≈ 12 log₂N).
-    """
-    fill = 12 * math.log2(max(dof, 2))
-    per_dof = 2 * 7 + fill + (2 * k + 1) + 10       # H and M, LU, ARPACK basis, work vectors
-    return int(16 * dof * per_dof * 1.5)             # complex128, 50% slack for temporaries
+
+def estimate_memory(dof: int, k: int, complex_valued: bool = True) -> int:
+    """Bytes at the peak of a k-eigenpair shift-invert block-Lanczos solve with ``dof``
+    unknowns: the LU factors (value + row index per entry), the Krylov basis of
+    2·(k + k/4) + 8 vectors plus its restart copy, the mesh and matrices."""
+    value = 16 if complex_valued else 8
+    fill = _FILL_PER_DOF_LOG2 * math.log2(max(dof, 2)) * dof
+    nev = k + max(6, k // 4)
+    basis = (2 * nev + 8) + (nev + 8)
+    return int(_BYTES_BASE + dof * _BYTES_PER_DOF + fill * (value + 4)
+               + basis * dof * value)
 
 
 def available_memory() -> int:
-    """MemAvailable from /proc/meminfo (bytes); a large number where it cannot be read."""
+    """MemAvailable from /proc/meminfo (bytes); a large number where it cannot be read.
+    ``CURVEDSPIN_MEMORY_LIMIT`` (bytes) overrides it."""
+    if "CURVEDSPIN_MEMORY_LIMIT" in os.environ:
+        return int(float(os.environ["CURVEDSPIN_MEMORY_LIMIT"]) / 0.8)
     try:
         with open("/proc/meminfo") as fh:
             for line in fh:
@@ -89,25 +104,42 @@ def available_memory() -> int:
     return 1 << 62
 
 
-def check_fits(manifold: Manifold | None, method: str, resolution: int | None, k: int) -> int:
-    """Refuse, with the numbers, a resolution whose solve would not fit in memory; returns
-    the estimated number of unknowns."""
-    if resolution is None:
-        return 0
-    kind = "mesh-structured" if (method == "mesh" and manifold is not None
-                                 and not _icosphere_surface(manifold)) else method
-    top = _MAX_RESOLUTION[kind]
-    if resolution < 1 or resolution > top:
-        raise DiscretisationError(f"resolution must be between 1 and {top} for method "
-                                  f"{method} here, got {resolution}")
-    dof = estimate_dof(manifold, method, resolution)
-    need, have = estimate_memory(dof, k), available_memory()
-    limit = int(0.8 * have) if "CURVEDSPIN_MEMORY_LIMIT" not in os.environ else int(
-        float(os.environ["CURVEDSPIN_MEMORY_LIMIT"]))
+def check_fits(manifold: Manifold | None, method: str, resolution: int | None, k: int, *,
+               dof: int | None = None, spin: object = 1,
+               report: Callable[[str], None] | None = None) -> int:
+    """Refuse, with the numbers, a solve that would not fit in memory; returns the estimated
+    number of unknowns (0 where it is not known in advance).
+
+    ``dof`` gives the unknowns directly (a mesh file), else they follow from ``resolution``.
+    Above LARGE_SOLVE unknowns the estimate is passed to ``report`` (one line) first.
+    """
+    if dof is None:
+        if resolution is None:
+            return 0
+        kind = "mesh-structured" if (method == "mesh" and manifold is not None
+                                     and not _icosphere_surface(manifold)) else method
+        top = _MAX_RESOLUTION[kind]
+        if resolution < 1 or resolution > top:
+            raise DiscretisationError(f"resolution must be between 1 and {top} for method "
+                                      f"{method} here, got {resolution}")
+        dof = estimate_dof(manifold, method, resolution)
+        what = f"resolution {resolution} ({dof:,} unknowns)"
+    else:
+        what = f"{dof:,} unknowns"
+    if method == "axisym":
+        return dof
+    from fractions import Fraction
+
+    need = estimate_memory(dof, k, complex_valued=Fraction(spin) != 0)
+    limit = int(0.8 * available_memory())
+    if report is not None and dof > LARGE_SOLVE:
+        report(f"memory estimate: {what}, k = {k}: about {need / 2**30:.1f} GiB of "
+               f"{limit / 2**30:.1f} GiB available")
     if need > limit:
         raise DiscretisationError(
-            f"resolution {resolution} ({dof:,} unknowns) needs about {need / 2**30:.1f} GiB, "
-            f"more than the {limit / 2**30:.1f} GiB available: lower --resolution")
+            f"{what} needs about {need / 2**30:.1f} GiB, more than the "
+            f"{limit / 2**30:.1f} GiB available: lower --resolution or --k, or use a "
+            "coarser mesh")
     return dof
 
 

@@ -32,7 +32,8 @@ from classical.errors import CurvedspinError
 
 from ..bundle import DiscreteBundle
 
-__all__ = ["TriangleMesh", "MeshError", "icosphere", "mesh_bundle", "face_holonomy",
+__all__ = ["TriangleMesh", "MeshError", "icosphere", "geodesic_sphere", "mesh_bundle",
+           "face_holonomy",
            "total_holonomy", "check_spin_structure"]
 
 
@@ -223,6 +224,51 @@ def icosphere(level: int, radius: float = 1.0) -> TriangleMesh:
                             np.stack([c, m[2], m[1]], 1), np.stack([m[0], m[1], m[2]], 1)])
         V = np.concatenate([V, mid])
     return TriangleMesh(radius * V, F)
+
+
+def _icosahedron() -> tuple[np.ndarray, np.ndarray]:
+    return icosphere(0).vertices, icosphere(0).faces
+
+
+def geodesic_sphere(frequency: int, radius: float = 1.0) -> TriangleMesh:
+    """The icosahedral geodesic sphere of ``frequency`` n: each icosahedron face cut into n²
+    triangles on a barycentric grid, projected onto the sphere; 10·n² + 2 vertices (n = 2^L
+    is the level-L icosphere's vertex set; n = 317 gives 1,004,892 vertices)."""
+    n = int(frequency)
+    if n < 1:
+        raise MeshError(f"geodesic sphere frequency must be ≥ 1, got {frequency}")
+    V0, F0 = _icosahedron()
+    # barycentric grid points (i, j) with i + j ≤ n of one face, and the n² triangles on them
+    i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+    ok = i + j <= n
+    i, j = i[ok], j[ok]
+    index = -np.ones((n + 1, n + 1), dtype=np.int64)
+    index[i, j] = np.arange(len(i))
+    a, b = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    up = a + b <= n - 1
+    tri = [np.stack([index[a[up], b[up]], index[a[up] + 1, b[up]],
+                     index[a[up], b[up] + 1]], 1)]
+    dn = a + b <= n - 2
+    tri.append(np.stack([index[a[dn] + 1, b[dn]], index[a[dn] + 1, b[dn] + 1],
+                         index[a[dn], b[dn] + 1]], 1))
+    tri = np.concatenate(tri)
+    w = np.stack([n - i - j, i, j], 1) / n
+    P = np.einsum("pc,fcx->fpx", w, V0[F0]).reshape(-1, 3)
+    F = (tri[None] + (np.arange(len(F0)) * len(i))[:, None, None]).reshape(-1, 3)
+    # points on shared edges appear once per face: merge them on the integer key of the
+    # barycentric combination of icosahedron vertices (exact, unlike rounded coordinates)
+    corner = F0[:, None, :].repeat(len(i), 1).reshape(-1, 3)
+    wi = np.stack([n - i - j, i, j], 1)[None].repeat(len(F0), 0).reshape(-1, 3)
+    key = np.zeros((len(P), 12), dtype=np.int64)
+    np.add.at(key, (np.arange(len(P))[:, None].repeat(3, 1), corner), wi)
+    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first)                       # keep the first-seen order
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    V = P[first[order]]
+    V /= np.linalg.norm(V, axis=1, keepdims=True)
+    # each face's corners were listed in the icosahedron face's orientation: outward
+    return TriangleMesh(radius * V, rank[inv.reshape(-1)][F])
 
 
 def _fans_per_vertex(mesh: TriangleMesh) -> np.ndarray:
