@@ -14,18 +14,20 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from classical.errors import CurvedspinError
-from classical.geometry import Manifold
-from classical.surfaces import make_surface, resolve_params
 
 from .bundle import DiscreteBundle, assemble
 from .discretisations import METHODS, check_fits, default_resolution, discretise
 from .exact import sphere_eigenvalues
 from .spectrum import Multiplet, group_multiplets, lowest_eigenpairs
 from .spin import parse_spin
+
+if TYPE_CHECKING:
+    from classical.geometry import Manifold
 
 __all__ = ["SpectrumResult", "solve_spectrum", "resolve_method", "GROUP_RTOL"]
 
@@ -78,8 +80,6 @@ class SpectrumResult:
 
 def resolve_method(method: str, manifold: Manifold | None) -> str:
     """``auto``: axisym on surfaces of revolution, otherwise mesh (always mesh for files)."""
-    from .discretisations.axisym import is_axisymmetric
-
     if method not in ("auto", *METHODS):
         raise CurvedspinError(f"unknown method {method!r} (known: auto, {', '.join(METHODS)})")
     if manifold is None:
@@ -87,6 +87,8 @@ def resolve_method(method: str, manifold: Manifold | None) -> str:
             raise CurvedspinError(f"a mesh file is solved by the mesh method, not {method}")
         return "mesh"
     if method == "auto":
+        from .discretisations.axisym import is_axisymmetric
+
         return "axisym" if is_axisymmetric(manifold) else "mesh"
     return method
 
@@ -124,9 +126,11 @@ def solve_spectrum(surface: str | Manifold = "sphere", *,
     t0 = time.perf_counter()
     if mesh is not None:
         manifold, name, values = None, Path(mesh).name, {}
-    elif isinstance(surface, Manifold):
+    elif not isinstance(surface, str):     # a Manifold (sympy only on this path)
         manifold, name, values = surface, surface.name, dict(surface.params)
     else:
+        from classical.surfaces import make_surface, resolve_params
+
         values = resolve_params(surface, params)
         manifold, name = make_surface(surface, values), surface
     meth = resolve_method(method, manifold)

@@ -15,14 +15,28 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from classical.errors import CurvedspinError
-from classical.geometry import Manifold
 
 from ..bundle import DiscreteBundle
-from .grid import GridError, grid_bundle, grid_shape
 from .mesh import MeshError, TriangleMesh, geodesic_sphere, icosphere, mesh_bundle
-from .surface_mesh import mesh_surface, surface_mesh_bundle
+
+if TYPE_CHECKING:
+    from classical.geometry import Manifold
+
+# grid and surface_mesh need the symbolic geometry (sympy): imported when first used, so that
+# the mesh-file path starts without it
+_LAZY = {"GridError": "grid", "grid_bundle": "grid", "grid_shape": "grid",
+         "mesh_surface": "surface_mesh", "surface_mesh_bundle": "surface_mesh"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = ["METHODS", "DEFAULT_RESOLUTION", "DiscretisationError", "discretise",
            "default_resolution", "estimate_dof", "estimate_memory", "available_memory",
@@ -54,6 +68,8 @@ def default_resolution(manifold: Manifold | None, method: str) -> int | None:
 
 def estimate_dof(manifold: Manifold | None, method: str, resolution: int) -> int:
     """Unknowns of a discretisation, computed before building it."""
+    from .grid import grid_shape
+
     if method == "grid":
         n1, n2 = grid_shape(manifold, resolution) if manifold is not None else (
             resolution, 2 * resolution)
@@ -149,6 +165,9 @@ def discretise(manifold: Manifold, method: str, resolution: int | None = None,
     if method not in ("grid", "mesh"):
         raise DiscretisationError(f"method {method!r} does not produce a bundle "
                                   "(grid and mesh do)")
+    from .grid import grid_bundle
+    from .surface_mesh import surface_mesh_bundle
+
     res = default_resolution(manifold, method) if resolution is None else int(resolution)
     if method == "grid":
         bundle = grid_bundle(manifold, res, spin_structure=spin_structure)

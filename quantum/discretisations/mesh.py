@@ -232,8 +232,9 @@ def _icosahedron() -> tuple[np.ndarray, np.ndarray]:
 
 def geodesic_sphere(frequency: int, radius: float = 1.0) -> TriangleMesh:
     """The icosahedral geodesic sphere of ``frequency`` n: each icosahedron face cut into n²
-    triangles on a barycentric grid, projected onto the sphere; 10·n² + 2 vertices (n = 2^L
-    is the level-L icosphere's vertex set; n = 317 gives 1,004,892 vertices)."""
+    triangles on a flat barycentric grid, projected onto the sphere: 10·n² + 2 vertices, as
+    many as the level-L icosphere for n = 2^L (whose recursive projection places them
+    differently beyond n = 2), but any n: n = 317 gives 1,004,892 vertices."""
     n = int(frequency)
     if n < 1:
         raise MeshError(f"geodesic sphere frequency must be ≥ 1, got {frequency}")

@@ -1,0 +1,134 @@
+"""The eigen-solver paths (issue 7): block Lanczos agrees with ARPACK, keeps every member of
+the degenerate clusters; nested dissection; the geodesic sphere; memory estimate and
+refusal; the mesh-file path starts without sympy or matplotlib."""
+
+import json
+import subprocess
+import sys
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+
+from quantum.bundle import assemble
+from quantum.cli import main
+from quantum.discretisations import check_fits, estimate_memory
+from quantum.discretisations.mesh import geodesic_sphere, icosphere, mesh_bundle
+from quantum.discretisations.meshfiles import read_mesh, write_mesh
+from quantum.exact import sphere_eigenvalues
+from quantum.spectrum import lowest_eigenpairs, nested_dissection
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def ico4():
+    return mesh_bundle(icosphere(4))         # 2,562 vertices: above the dense limit
+
+
+@pytest.mark.parametrize("s", ["0", "1/2", "1", "2"])
+def test_lanczos_agrees_with_arpack_and_keeps_full_multiplets(ico4, s):
+    H, M = assemble(ico4, Fraction(s))
+    k = 40
+    info = {}
+    w_new, v_new = lowest_eigenpairs(H, M, k, solver="lanczos", coords=ico4.xyz, info=info)
+    w_old, _ = lowest_eigenpairs(H, M, k, solver="arpack")
+    assert info["ordering"] == "nested dissection" and "fallback" not in info
+    # both converge to rounding (measured ≤ 2e-14 relative); 1e-10 is the contract
+    assert np.max(np.abs(w_new - w_old) / np.abs(w_old).max()) < 1e-10
+    # M-orthonormal eigenvectors with small residuals
+    G = v_new.conj().T @ (M @ v_new)
+    assert np.allclose(G, np.eye(k), atol=1e-10)
+    r = np.linalg.norm(H @ v_new - (M @ v_new) * w_new, axis=0)
+    assert r.max() < 1e-7 * w_new.max()
+    # every (2l+1)-fold level below the last, complete: splitting ≲ 1e-2 at 2,562 vertices
+    exact, ls = sphere_eigenvalues(Fraction(s), k)
+    for l in np.unique(ls)[:-1]:
+        members = w_new[ls == l]
+        assert len(members) == int(2 * l + 1)
+        assert np.all(np.abs(members - exact[ls == l]) < 2e-2 * max(exact[ls == l][0], 1))
+
+
+def test_nested_dissection_is_a_permutation_and_reduces_fill():
+    b = mesh_bundle(icosphere(5))
+    H, M = assemble(b, 0)
+    A = (H - (-1e-3) * M).real.tocsc()
+    p = nested_dissection(b.xyz, A)
+    assert np.array_equal(np.sort(p), np.arange(A.shape[0]))
+    nd = spla.splu(A[p][:, p].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
+                   options={"SymmetricMode": True})
+    colamd = spla.splu(A)
+    # measured 1.0M against 1.7M entries at 10,242 vertices (4.2M / 7.2M at 40,962)
+    assert nd.L.nnz + nd.U.nnz < 0.8 * (colamd.L.nnz + colamd.U.nnz)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 7])
+def test_geodesic_sphere_counts_orientation_and_icosphere_vertices(n):
+    g = geodesic_sphere(n)
+    assert g.n_vertices == 10 * n * n + 2 and len(g.faces) == 20 * n * n
+    b = mesh_bundle(g)                        # validates: closed, manifold, oriented
+    assert g.euler_characteristic == 2 and b.info["closed"]
+    assert np.allclose(np.linalg.norm(g.vertices, axis=1), 1)
+    assert g.face_areas.sum() < 4 * np.pi and np.all(b.mass > 0)
+    if n == 2:       # frequency 2: the level-1 icosphere's points (not beyond: flat subdivision)
+        ico = icosphere(1).vertices
+        key = lambda V: V[np.lexsort(np.round(V, 12).T)]  # noqa: E731
+        assert np.allclose(key(g.vertices), key(ico), atol=1e-12)
+
+
+def test_obj_bulk_reader_round_trip(tmp_path):
+    g = geodesic_sphere(5)
+    path = tmp_path / "geo.obj"
+    write_mesh(path, g)
+    back = read_mesh(path)
+    assert np.array_equal(back.vertices, g.vertices) and np.array_equal(back.faces, g.faces)
+
+
+def test_memory_estimate_grows_and_check_fits_reports_and_refuses(monkeypatch):
+    assert estimate_memory(10**6, 50) > 4 * estimate_memory(163_842, 50)
+    assert estimate_memory(10**6, 50, complex_valued=False) < estimate_memory(10**6, 50)
+    lines = []
+    monkeypatch.setenv("CURVEDSPIN_MEMORY_LIMIT", str(1 << 40))
+    check_fits(None, "mesh", None, 50, dof=1_004_892, report=lines.append)
+    assert len(lines) == 1 and "1,004,892 unknowns" in lines[0] and "GiB" in lines[0]
+    monkeypatch.setenv("CURVEDSPIN_MEMORY_LIMIT", str(1 << 30))
+    with pytest.raises(Exception, match=r"needs about .* GiB, more than the 1.0 GiB"):
+        check_fits(None, "mesh", None, 50, dof=1_004_892)
+
+
+def test_cli_refuses_a_mesh_that_does_not_fit(tmp_path, monkeypatch, capsys):
+    path = tmp_path / "ico.obj"
+    write_mesh(path, icosphere(3))
+    monkeypatch.setenv("CURVEDSPIN_MEMORY_LIMIT", "1e6")
+    out = tmp_path / "o.npz"
+    assert main(["--mesh", str(path), "--k", "5", "--quiet", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "642 unknowns needs about" in err[0]
+    assert not out.exists()
+
+
+def test_cli_solver_flag_gives_the_same_spectrum(tmp_path, capsys):
+    path = tmp_path / "ico.obj"
+    write_mesh(path, icosphere(4))
+    res = {}
+    for solver in ("lanczos", "arpack"):
+        assert main(["--mesh", str(path), "--k", "12", "--quiet", "--json",
+                     "--solver", solver]) == 0
+        res[solver] = json.loads(capsys.readouterr().out)
+    a, b = (np.array(res[s]["eigenvalues"]) for s in ("lanczos", "arpack"))
+    assert np.max(np.abs(a - b)) < 1e-10 * b.max()
+    assert {"read_s", "factor_s", "iterate_s"} <= set(res["lanczos"]["timings"])
+
+
+def test_mesh_path_imports_neither_sympy_nor_matplotlib(tmp_path):
+    path = tmp_path / "ico.obj"
+    write_mesh(path, icosphere(2))
+    code = ("import sys; from quantum.cli import main; "
+            f"assert main(['--mesh', {str(path)!r}, '--k', '3', '--quiet']) == 0; "
+            "bad = [m for m in ('sympy', 'matplotlib') if m in sys.modules]; "
+            "assert not bad, bad")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                         text=True, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
+    assert out.returncode == 0, out.stderr[-500:]
