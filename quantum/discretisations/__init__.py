@@ -84,25 +84,25 @@ def estimate_dof(manifold: Manifold | None, method: str, resolution: int) -> int
     raise DiscretisationError(f"unknown method {method!r} (known: {', '.join(METHODS)})")
 
 
-# calibration of estimate_memory (see README, "Eigen-solver"): peak RSS of `curvedspin eigs
-# --mesh` (s = 1, k = 50, lanczos) measured by getrusage at 40,962 / 163,842 / 655,362 /
-# 1,004,892 vertices; the LU fill of the nested-dissection ordering grows like N log₂N
-_FILL_PER_DOF_LOG2 = 7.0         # L + U entries per unknown and per log₂N (4.2M at 40,962)
-_BYTES_BASE = 600e6              # interpreter, numpy/scipy, the mesh reader's text buffers
-_BYTES_PER_DOF = 2500            # mesh, halfedge arrays, bundle, H and M (complex CSR), temps
+# calibration of estimate_memory (README, "Eigen-solver"): peak RSS (getrusage, /usr/bin/time
+# -v) of `curvedspin eigs --mesh FILE --spin 1 --k 50` (lanczos) was 0.54 / 1.86 / 7.28 GiB at
+# 40,962 / 163,842 / 655,362 vertices. Beyond the Krylov basis (3·nev + 16 vectors with the
+# restart copy) it grows like N·(700·log₂N − 5300) bytes: LU fill ∝ N log N, plus the mesh,
+# halfedge, bundle and matrix arrays; fitted at 163,842 and 655,362, 10% margin on top
+_BYTES_BASE = 300e6              # interpreter, numpy/scipy
+_BYTES_PER_DOF_LOG2 = 700.0
+_BYTES_PER_DOF = -5300.0
 LARGE_SOLVE = 200_000            # unknowns above which the estimate is reported
 
 
 def estimate_memory(dof: int, k: int, complex_valued: bool = True) -> int:
-    """Bytes at the peak of a k-eigenpair shift-invert block-Lanczos solve with ``dof``
-    unknowns: the LU factors (value + row index per entry), the Krylov basis of
-    2·(k + k/4) + 8 vectors plus its restart copy, the mesh and matrices."""
+    """Bytes at the peak of a k-eigenpair block-Lanczos solve of a mesh with ``dof``
+    unknowns (the calibration above; a real problem, s = 0, counts its Krylov basis at 8
+    bytes per entry and is otherwise assumed as large: not measured separately)."""
     value = 16 if complex_valued else 8
-    fill = _FILL_PER_DOF_LOG2 * math.log2(max(dof, 2)) * dof
     nev = k + max(6, k // 4)
-    basis = (2 * nev + 8) + (nev + 8)
-    return int(_BYTES_BASE + dof * _BYTES_PER_DOF + fill * (value + 4)
-               + basis * dof * value)
+    per_dof = max(_BYTES_PER_DOF_LOG2 * math.log2(max(dof, 2)) + _BYTES_PER_DOF, 1000.0)
+    return int(1.1 * (_BYTES_BASE + dof * (per_dof + value * (3 * nev + 16))))
 
 
 def available_memory() -> int:
