@@ -81,19 +81,28 @@ class CrankNicolson:
 
     name = "cn"
 
-    def __init__(self, H, M, dt: float, hbar: float = 1.0) -> None:
+    def __init__(self, H, M, dt: float, hbar: float = 1.0,
+                 coords: np.ndarray | None = None) -> None:
+        from .spectrum import ShiftInvert
+
         if not (math.isfinite(dt) and dt > 0):
             raise EvolutionError(f"dt must be positive, got {dt:g}")
         self.dt, self.hbar = float(dt), float(hbar)
         a = 1j * self.dt / (2 * self.hbar)
         H, M = sps.csc_matrix(H, dtype=complex), sps.csc_matrix(M, dtype=complex)
-        self._lu = spla.splu(sps.csc_matrix(M + a * H))
+        # ShiftInvert factors "H − σM"; with (M, H, σ = −a) that is M + aH. Its Hermitian
+        # part M is positive definite, so the nested-dissection LU without pivoting that
+        # ``coords`` (node positions) select is stable (as for H − σM, σ < 0)
+        self._lu = ShiftInvert(M, H, -a, coords)
         self._rhs = sps.csr_matrix(M - a * H)
         self.steps = 0
 
     def step(self, psi: np.ndarray, n: int = 1) -> np.ndarray:
-        for _ in range(n):
-            psi = self._lu.solve(self._rhs @ psi)
+        from .spectrum import _one_blas_thread
+
+        with _one_blas_thread():        # threaded BLAS inside SuperLU's solves is far slower
+            for _ in range(n):
+                psi = self._lu.solve(self._rhs @ psi)
         self.steps += n
         return psi
 
@@ -214,8 +223,9 @@ class Krylov:
 
     def __init__(self, H, M, psi0: np.ndarray, t_max: float, *, hbar: float = 1.0,
                  tol: float = 1e-8, target: str = "state", block: int = 40,
-                 max_dim: int = 4000, sigma: float | None = None) -> None:
-        from .spectrum import default_shift
+                 max_dim: int = 4000, sigma: float | None = None,
+                 coords: np.ndarray | None = None) -> None:
+        from .spectrum import ShiftInvert, _one_blas_thread, default_shift
 
         if not (math.isfinite(t_max) and t_max >= 0):
             raise EvolutionError(f"t_max must be a non-negative time, got {t_max:g}")
@@ -228,7 +238,7 @@ class Krylov:
         if real:
             H, M = sps.csr_matrix(H.real), sps.csr_matrix(M.real)
         self.sigma = default_shift(H, M) if sigma is None else float(sigma)
-        lu = spla.splu(sps.csc_matrix(H - self.sigma * M))
+        lu = ShiftInvert(H, M, self.sigma, coords)      # coords: nested dissection
         diag = not (M - sps.diags(M.diagonal())).count_nonzero()
         m_diag = np.real(M.diagonal())
 
@@ -249,35 +259,36 @@ class Krylov:
         V[:, 0] = psi0 / nrm
         m, w, last = 1, V[:, 0], None
         self.change = math.inf
-        while True:
-            target_dim = min(m + block, V.shape[1])
-            exhausted = False
-            while m < target_dim:
-                w = solve(M @ w)
-                for _ in range(2):                     # classical Gram–Schmidt, twice
-                    w = w - V[:, :m] @ (V[:, :m].conj().T @ (M @ w))
-                beta = math.sqrt(max(float(np.real(np.vdot(w, M @ w))), 0.0))
-                if beta < 1e-12:                       # an invariant subspace: exact
-                    exhausted = True
+        with _one_blas_thread():        # threaded BLAS inside SuperLU's solves is far slower
+            while True:
+                target_dim = min(m + block, V.shape[1])
+                exhausted = False
+                while m < target_dim:
+                    w = solve(M @ w)
+                    for _ in range(2):                     # classical Gram–Schmidt, twice
+                        w = w - V[:, :m] @ (V[:, :m].conj().T @ (M @ w))
+                    beta = math.sqrt(max(float(np.real(np.vdot(w, M @ w))), 0.0))
+                    if beta < 1e-12:                       # an invariant subspace: exact
+                        exhausted = True
+                        break
+                    w = w / beta
+                    V[:, m] = w
+                    m += 1
+                Vm = V[:, :m]
+                Hm = Vm.conj().T @ (H @ Vm)
+                theta, Y = np.linalg.eigh(0.5 * (Hm + Hm.conj().T))
+                y0 = Y[0].conj()                            # V e₁ = Σ_j y0_j (V y_j)
+                phases = np.exp(-1j * np.outer(probe, theta))
+                if target == "state":     # coefficients in the basis V: same norm as the state
+                    now = np.zeros((len(probe), V.shape[1]), dtype=complex)
+                    now[:, :m] = (phases * y0) @ Y.T
+                else:
+                    now = phases @ np.abs(y0) ** 2
+                if last is not None:
+                    self.change = float(np.max(np.linalg.norm(np.atleast_2d(now - last), axis=-1)))
+                last = now
+                if self.change <= self.tol or exhausted or m >= V.shape[1]:
                     break
-                w = w / beta
-                V[:, m] = w
-                m += 1
-            Vm = V[:, :m]
-            Hm = Vm.conj().T @ (H @ Vm)
-            theta, Y = np.linalg.eigh(0.5 * (Hm + Hm.conj().T))
-            y0 = Y[0].conj()                            # V e₁ = Σ_j y0_j (V y_j)
-            phases = np.exp(-1j * np.outer(probe, theta))
-            if target == "state":     # coefficients in the basis V: same norm as the state
-                now = np.zeros((len(probe), V.shape[1]), dtype=complex)
-                now[:, :m] = (phases * y0) @ Y.T
-            else:
-                now = phases @ np.abs(y0) ** 2
-            if last is not None:
-                self.change = float(np.max(np.linalg.norm(np.atleast_2d(now - last), axis=-1)))
-            last = now
-            if self.change <= self.tol or exhausted or m >= V.shape[1]:
-                break
         if exhausted:
             self.change = 0.0
         if self.change > self.tol:

@@ -187,7 +187,7 @@ def _run_bundle(args, manifold, spin, times, snaps) -> dict:
     from quantum.discretisations import discretise
     from quantum.discretisations.grid import GridError
     from quantum.evolution import Chebyshev, CrankNicolson, Krylov
-    from quantum.observables import Recorder, project_to_surface
+    from quantum.observables import Recorder, project_to_surface, unknowns
     from quantum.packets import gaussian_packet
 
     t0 = time.perf_counter()
@@ -216,17 +216,19 @@ def _run_bundle(args, manifold, spin, times, snaps) -> dict:
     psi = gaussian_packet(bundle, manifold, spin, tuple(args.at), args.heading,
                           args.wavenumber, args.width)
     E0 = float(np.real(np.vdot(psi, H @ psi)))
+    coords = bundle.xyz[unknowns(bundle)]       # nested-dissection orderings of the LU
     interval = float(times[1] - times[0])
     if args.propagator == "cn":
         dt = args.dt if args.dt is not None else min(0.02 * args.hbar / max(E0, 1e-300),
                                                      args.t_end / 100)
         steps = max(1, math.ceil(interval / dt - 1e-9))
         dt = interval / steps
-        prop = CrankNicolson(H, M, dt, hbar=args.hbar)
+        prop = CrankNicolson(H, M, dt, hbar=args.hbar, coords=coords)
     else:
         dt = None
         prop = Chebyshev(H, M, hbar=args.hbar) if args.propagator == "chebyshev" else \
-            Krylov(H, M, psi, float(args.t_end), hbar=args.hbar, tol=KRYLOV_TOL)
+            Krylov(H, M, psi, float(args.t_end), hbar=args.hbar, tol=KRYLOV_TOL,
+                   coords=coords)
     setup = time.perf_counter() - t0
     rec = Recorder(bundle, H, M, spin, hbar=args.hbar, snapshot_indices=snaps)
     t1 = time.perf_counter()
