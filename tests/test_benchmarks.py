@@ -44,14 +44,16 @@ def test_level_errors_exact_and_perturbed(peers, spin):
 def test_child_peak_memory_is_its_own(peers):
     """ru_maxrss from wait4 is per child, not the maximum over all children so far (as
     RUSAGE_CHILDREN would be): a child touching 300 MiB reports at least that, a trivial
-    child run after it far less."""
+    child run after it much less."""
     big = peers.run_child([sys.executable, "-c",
                            "b = bytearray(300 * 2**20); b[::4096] = b'x' * len(b[::4096])"],
                           peers.thread_env("1"), 60)
     small = peers.run_child([sys.executable, "-c", "pass"], peers.thread_env("1"), 60)
     assert big["returncode"] == 0 and small["returncode"] == 0
     assert big["maxrss_mib"] >= 300
-    assert small["maxrss_mib"] < 60          # a bare interpreter is ~10 MiB
+    # not cumulative; the small child's value is floored by this (pytest) process's own peak
+    # RSS, carried across fork/exec, which is why the runner's parent stays small
+    assert small["maxrss_mib"] < big["maxrss_mib"] - 200
     assert big["wall_s"] > 0 and not big["timed_out"]
 
 
