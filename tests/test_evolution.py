@@ -167,6 +167,42 @@ def test_exact_revival_on_the_unit_sphere(S2, s, period):
         assert abs(ex.overlap(2 * math.pi)) < 0.1
 
 
+def revival_krylov(b, s, width=0.5, k=10.0):
+    """Krylov propagator of the k = 10 packet at (1.2, 0.5), heading 0.3, on bundle b, up to
+    T = 2π, its autocorrelation converged to 1e-4."""
+    H, M = assemble(b, s)
+    psi = gaussian_packet(b, sphere(1.0), s, (1.2, 0.5), 0.3, k, width)
+    return Krylov(H, M, psi, 2 * math.pi, tol=1e-4, target="autocorrelation", block=50,
+                  coords=b.xyz)
+
+
+@pytest.mark.slow
+def test_mesh_revival_at_level_7():
+    """Unit sphere, s = 0, k = 10, Δ = 0.5 (kΔ = 5): the icosphere's l⁴h² spectral error
+    dephases the revival at T = 2π. Measured overlaps (Krylov autocorrelation, converged to
+    1e-4; dense eigenpairs agree at levels 4-5): 0.270 at level 4, 0.453 at 5, 0.924 at 6,
+    0.994 at level 7 (163,842 vertices). Crank–Nicolson adds its own dephasing, E³dt²T/12
+    per level (:func:`cn_energy`, checked against CN itself above): for this packet (⟨E⟩ = 50,
+    spread 14) it needs dt ≤ 5e-4 (12,566 steps: 0.992), while dt = 1e-3 gives 0.984 and
+    dt = 2e-3 0.937."""
+    kr = revival_krylov(surface_mesh_bundle(sphere(1.0), 7), 0)
+    T = 2 * math.pi
+    assert abs(kr.autocorrelation(T)) >= 0.99
+    assert abs(kr.autocorrelation(T, cn_dt=5e-4)) >= 0.99
+    assert abs(kr.autocorrelation(T, cn_dt=2e-3)) < 0.99
+    assert abs(kr.autocorrelation(1.0)) < 0.5          # the packet has left in between
+
+
+@pytest.mark.slow
+def test_grid_revival():
+    """The same packet on the latitude-longitude grid: overlap at T = 2π 0.07 at grid 48
+    (dense eigenpairs), 0.984 at 256, 0.993 at 320 cells across θ (204,800 nodes) — the
+    grid needs more nodes than the icosphere for the same revival (its cells crowd at the
+    poles, where they buy no accuracy for this packet)."""
+    kr = revival_krylov(grid_bundle(sphere(1.0), 320), 0)
+    assert abs(kr.autocorrelation(2 * math.pi)) >= 0.99
+
+
 def test_s0_packet_moves_on_a_great_circle(S2):
     """s = 0, k = 20, Δ = 0.15: the centroid direction turns about the great circle of the
     heading at angular speed (ħk/m)·(1 + 2Δ²/3) (the centroid sinks below the surface by Δ²
