@@ -41,18 +41,32 @@ def test_level_errors_exact_and_perturbed(peers, spin):
     assert peers.level_errors(P[::-1], spin) == peers.level_errors(P, spin)
 
 
-def test_child_peak_memory_is_its_own(peers):
+def test_child_peak_memory_is_its_own():
     """ru_maxrss from wait4 is per child, not the maximum over all children so far (as
     RUSAGE_CHILDREN would be): a child touching 300 MiB reports at least that, a trivial
-    child run after it much less."""
-    big = peers.run_child([sys.executable, "-c",
-                           "b = bytearray(300 * 2**20); b[::4096] = b'x' * len(b[::4096])"],
-                          peers.thread_env("1"), 60)
-    small = peers.run_child([sys.executable, "-c", "pass"], peers.thread_env("1"), 60)
+    child run after it much less. Run from a fresh, small parent process, as the runner is:
+    Linux carries the parent's peak RSS into a forked child, so from inside a long pytest
+    session (hundreds of MiB) the small child's value would be floored by pytest's peak."""
+    import json
+    import subprocess
+
+    runner = str(ROOT / "benchmarks" / "peers.py")
+    script = f"""
+import importlib.util, json, sys
+spec = importlib.util.spec_from_file_location("bench_peers", {runner!r})
+peers = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(peers)
+big = peers.run_child([sys.executable, "-c",
+                       "b = bytearray(300 * 2**20); b[::4096] = b'x' * len(b[::4096])"],
+                      peers.thread_env("1"), 60)
+small = peers.run_child([sys.executable, "-c", "pass"], peers.thread_env("1"), 60)
+print(json.dumps([big, small]))
+"""
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         check=True, timeout=120)
+    big, small = json.loads(out.stdout.strip().splitlines()[-1])
     assert big["returncode"] == 0 and small["returncode"] == 0
     assert big["maxrss_mib"] >= 300
-    # not cumulative; the small child's value is floored by this (pytest) process's own peak
-    # RSS, carried across fork/exec, which is why the runner's parent stays small
     assert small["maxrss_mib"] < big["maxrss_mib"] - 200
     assert big["wall_s"] > 0 and not big["timed_out"]
 
