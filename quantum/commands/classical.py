@@ -26,21 +26,13 @@ from .common import (
     check_output,
     positive_float,
     progress,
+    real_number,
     save_npz,
 )
 
 FORMS = ("hamilton", "papapetrou")
 INTEGRATORS = ("dop853", "gauss")
 
-
-def _real(text: str) -> float:
-    """A finite real number; safe formulas such as ``pi/2`` are accepted."""
-    from classical.formula import FormulaError, parse_number
-
-    try:
-        return float(parse_number(text))
-    except FormulaError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _samples(text: str) -> int:
@@ -56,11 +48,11 @@ def _samples(text: str) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("classical", help="a classical trajectory (Hamilton or Papapetrou form)")
     add_surface_arguments(p)
-    p.add_argument("--spin", type=_real, required=True,
+    p.add_argument("--spin", type=real_number, required=True,
                    help="spin s (any real number; m Dv/dt = -s K J v)")
-    p.add_argument("--at", nargs=2, type=_real, required=True, metavar=("U", "V"),
+    p.add_argument("--at", nargs=2, type=real_number, required=True, metavar=("U", "V"),
                    help="start point in the surface's coordinates (catalogue order)")
-    p.add_argument("--heading", type=_real, required=True,
+    p.add_argument("--heading", type=real_number, required=True,
                    help="direction: radians from e_1 toward e_2 (use --heading=-pi/2 for "
                    "negative formulas)")
     p.add_argument("--speed", type=positive_float, required=True, help="|v| (> 0)")

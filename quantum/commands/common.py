@@ -28,6 +28,16 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
+def real_number(text: str) -> float:
+    """A finite real number (argparse type); safe formulas such as ``pi/2`` are accepted."""
+    from classical.formula import FormulaError, parse_number
+
+    try:
+        return float(parse_number(text))
+    except FormulaError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def positive_float(text: str) -> float:
     """A positive number; accepts safe formulas such as ``2*pi``."""
     from classical.formula import FormulaError, parse_number

@@ -29,20 +29,13 @@ from .common import (
     atomic_write,
     check_output,
     positive_float,
+    real_number,
     save_npz,
 )
 
 METHODS = ("auto", "axisym", "grid", "mesh")
 MOVIE_FORMATS = (".gif", ".mp4")
 
-
-def _real(text: str) -> float:
-    from classical.formula import FormulaError, parse_number
-
-    try:
-        return float(parse_number(text))
-    except FormulaError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _count(minimum: int):
@@ -65,11 +58,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mesh", type=Path, help="not supported: the classical side needs the "
                    "smooth surface")
     p.add_argument("--spin", default="0", help="spin weight s (integer or half-integer)")
-    p.add_argument("--at", nargs=2, type=_real, required=True, metavar=("U", "V"),
+    p.add_argument("--at", nargs=2, type=real_number, required=True, metavar=("U", "V"),
                    help="start (packet centre) in the surface's coordinates")
-    p.add_argument("--heading", type=_real, default=0.0,
+    p.add_argument("--heading", type=real_number, default=0.0,
                    help="direction: radians from e_1 toward e_2 (default 0)")
-    p.add_argument("--wavenumber", type=_real, required=True,
+    p.add_argument("--wavenumber", type=real_number, required=True,
                    help="k: momentum ħk, classical speed v = ħk/m")
     p.add_argument("--width", type=positive_float, required=True,
                    help="Δ (geodesic): |ψ|² ∝ exp(−d²/(2Δ²))")

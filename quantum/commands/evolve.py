@@ -29,6 +29,7 @@ from .common import (
     atomic_write,
     check_output,
     positive_float,
+    real_number,
     save_npz,
 )
 
@@ -37,14 +38,6 @@ PROPAGATORS = ("cn", "chebyshev", "krylov", "exact")
 KRYLOV_TOL = 1e-6   # on the state, relative, block to block (evolution.Krylov)
 
 
-def _number(text: str) -> float:
-    from classical.formula import FormulaError, parse_number
-
-    try:
-        return float(parse_number(text))
-    except FormulaError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evolve", help="evolve a Gaussian wave packet in time")
@@ -52,18 +45,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mesh", type=Path, help="a triangle mesh file instead of --surface "
                    "(then --at X Y Z)")
     p.add_argument("--spin", default="0", help="spin weight s (default 0)")
-    p.add_argument("--at", nargs="+", type=_number, required=True, metavar="U",
+    p.add_argument("--at", nargs="+", type=real_number, required=True, metavar="U",
                    help="packet centre: U V in the surface's coordinates, or X Y Z (a point "
                    "projected onto the mesh) with --mesh")
-    p.add_argument("--heading", type=_number, default=0.0,
+    p.add_argument("--heading", type=real_number, default=0.0,
                    help="direction of motion: radians from e_1 toward e_2 (default 0; "
                    "with --mesh from the tangent projection of −z)")
-    p.add_argument("--wavenumber", type=_number, default=0.0,
+    p.add_argument("--wavenumber", type=real_number, default=0.0,
                    help="k: the packet's kinetic momentum is ħk (default 0)")
-    p.add_argument("--width", type=_number, required=True,
+    p.add_argument("--width", type=real_number, required=True,
                    help="Δ (geodesic distance): |ψ|² ∝ exp(−d²/(2Δ²))")
-    p.add_argument("--t-end", type=_number, required=True, help="final time")
-    p.add_argument("--dt", type=_number, default=None,
+    p.add_argument("--t-end", type=real_number, required=True, help="final time")
+    p.add_argument("--dt", type=real_number, default=None,
                    help="Crank–Nicolson step (default: ⟨E⟩dt/ħ = 0.02, at most t-end/100)")
     p.add_argument("--samples", type=int, default=101,
                    help="N equally spaced output times from 0 to t-end inclusive (default 101)")
