@@ -23,7 +23,7 @@ from classical.errors import CurvedspinError
 from .bundle import DiscreteBundle, assemble
 from .discretisations import METHODS, check_fits, default_resolution, discretise
 from .exact import sphere_eigenvalues
-from .spectrum import Multiplet, group_multiplets, lowest_eigenpairs
+from .spectrum import DENSE_LIMIT, Multiplet, group_multiplets, lowest_eigenpairs
 from .spin import parse_spin
 
 if TYPE_CHECKING:
@@ -189,6 +189,10 @@ def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: st
     timings["matrices_s"] = t1 - ta
     free = slice(None) if bundle.dirichlet is None else ~bundle.dirichlet
     solve_info: dict = {}
+    if solver == "auto" and method == "grid" and H.shape[0] > DENSE_LIMIT:
+        # the latitude-longitude grid's polar cells make M badly conditioned: block Lanczos
+        # stalls near a 1e-8 residual there (grid 128, k = 30: 13.7 s) where ARPACK takes 1.9 s
+        solver = "arpack"
     w, v = lowest_eigenpairs(H, M, k, solver=solver, coords=bundle.xyz[free],
                              info=solve_info)
     t2 = time.perf_counter()

@@ -65,6 +65,7 @@ def default_shift(H: sps.spmatrix, M: sps.spmatrix) -> float:
 
 
 SOLVERS = ("auto", "lanczos", "arpack", "dense", "slepc")
+STALL_TOL = 1e-8   # block Lanczos: a stalled residual (relative to θ_max) accepted below this
 
 
 def _one_blas_thread():
@@ -200,6 +201,7 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
     cols = b                                   # basis vectors so far; the last block is open
     info = {} if info is None else info
     info.update(block=b, basis=m, solves=0, restarts=0)
+    history: list[float] = []
     for restart in range(max_restarts + 1):
         info["restarts"] = restart
         while cols <= m:
@@ -240,7 +242,18 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
                                axis=0)
         # relative to ‖T‖ = θ_max, as the rounding floor of the restarts is (a residual
         # relative to each θ_i stalls near 1e-8 for the smallest θ on fine grids)
-        if np.all(resid <= tol * theta[0]):
+        worst = float(np.max(resid)) / theta[0]
+        history.append(worst)
+        # a stall at the rounding floor (seen at 1.6e-9 on the latitude-longitude grid,
+        # whose polar cells make M badly conditioned) is accepted below STALL_TOL once 8
+        # restarts have not halved the residual: the eigenvalue error is O(r²/gap), far
+        # below 1e-14 relative; without this the restarts ran on to max_restarts and then
+        # to the ARPACK fallback (15 s of the 20 s grid-128 solve)
+        stalled = (len(history) > 16 and worst <= STALL_TOL
+                   and min(history[-8:]) > 0.5 * min(history[-16:-8]))
+        if np.all(resid <= tol * theta[0]) or stalled:
+            if stalled:
+                info["stalled_at"] = worst
             x = (V[:, :cols] @ S[:, :nev]) / d[:, None]
             return theta[:nev], x
         # thick restart: Ritz vectors, then the residual block; T in arrow form. The kept
