@@ -68,6 +68,14 @@ def add_surface_arguments(parser: argparse.ArgumentParser) -> None:
                         "(repeatable)")
 
 
+def add_spin_structure_argument(parser: argparse.ArgumentParser) -> None:
+    """``--spin-structure pp|pa|ap|aa`` (default: None, the discretisation's pp)."""
+    parser.add_argument("--spin-structure", default=None, choices=("pp", "pa", "ap", "aa"),
+                        help="spinor periodicity round the two coordinate loops of a "
+                        "torus-like surface, in the coordinate frame (default pp); "
+                        "half-integer spin only")
+
+
 def check_output(path: Path | None, suffixes: Sequence[str], flag: str) -> None:
     """Refuse an output path before any work is done."""
     if path is None:

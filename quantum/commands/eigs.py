@@ -14,6 +14,7 @@ from pathlib import Path
 from .common import (
     PLOT_FORMATS,
     UsageError,
+    add_spin_structure_argument,
     add_surface_arguments,
     atomic_write,
     check_output,
@@ -37,9 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "icosphere level on sphere/spheroid (default 6), else cells across the "
                    "first coordinate (default 96); axisym: basis functions per azimuthal "
                    "block (default automatic)")
-    p.add_argument("--spin-structure", default=None, choices=("pp", "pa", "ap", "aa"),
-                   help="spinor periodicity round the two coordinate loops of a torus-like "
-                   "surface, in the coordinate frame (default pp); half-integer spin only")
+    add_spin_structure_argument(p)
     p.add_argument("--k", type=int, default=20, help="number of eigenpairs (default 20)")
     p.add_argument("--hbar", type=positive_float, default=1.0, help="ħ (default 1)")
     p.add_argument("--mass", type=positive_float, default=1.0, help="m (default 1)")

@@ -25,6 +25,7 @@ from pathlib import Path
 from .common import (
     PLOT_FORMATS,
     UsageError,
+    add_spin_structure_argument,
     add_surface_arguments,
     atomic_write,
     check_output,
@@ -71,9 +72,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "(shift-invert Krylov space of the packet, state converged to 1e-6: long "
                    "runs on fine meshes), exact (surfaces of revolution: azimuthal-block "
                    "eigenbasis)")
-    p.add_argument("--spin-structure", default=None, choices=("pp", "pa", "ap", "aa"),
-                   help="spinor periodicity round the two coordinate loops of a torus-like "
-                   "surface, as for eigs (default pp); half-integer spin only")
+    add_spin_structure_argument(p)
     p.add_argument("--hbar", type=positive_float, default=1.0, help="ħ (default 1)")
     p.add_argument("--mass", type=positive_float, default=1.0, help="m (default 1)")
     p.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
