@@ -631,29 +631,30 @@ HEAVY = ("sympy", "matplotlib", "scipy", "numpy", "meshio", "tqdm", "mpmath", "P
 
 def import_profile(k: int, env: dict) -> dict:
     """`python -X importtime` of the axisym command: the heavy top-level packages imported
-    and their cumulative import time."""
+    and the import time spent in each (the self times of all its modules, summed: a
+    package's own line holds only its __init__ when its submodules are first imported from
+    elsewhere, e.g. scipy.linalg from quantum.spectrum)."""
     code = ("import sys; from quantum.cli import main; sys.exit(main(['eigs', '--surface', "
             f"'sphere', '--method', 'axisym', '--spin', '1', '--k', '{k}', '--json', "
             "'--quiet']))")
     r = subprocess.run([sys.executable, "-X", "importtime", "-c", code], env=env,
                        capture_output=True, text=True)
-    cumul: dict[str, float] = {}
+    spent: dict[str, float] = {}
     for line in r.stderr.splitlines():
         if not line.startswith("import time:") or "|" not in line:
             continue
         parts = line.split("|")
         try:
-            c = float(parts[1])
-        except ValueError:
-            continue
-        name = parts[2].rstrip()
-        if name.strip() == name.lstrip() and "." not in name.strip():   # top level
-            top = name.strip()
-            cumul[top] = max(cumul.get(top, 0.0), c / 1e6)
-    heavy = {m: round(cumul[m], 4) for m in HEAVY if m in cumul}
-    return {"heavy_modules_s": heavy, "sympy_imported": "sympy" in cumul,
-            "matplotlib_imported": "matplotlib" in cumul,
-            "top": sorted(((round(v, 4), n) for n, v in cumul.items()), reverse=True)[:8]}
+            own = float(parts[0].split(":")[1])
+        except (IndexError, ValueError):
+            continue                     # the header line
+        top = parts[2].strip().split(".")[0]
+        spent[top] = spent.get(top, 0.0) + own / 1e6
+    heavy = {m: round(spent[m], 4) for m in HEAVY if m in spent}
+    return {"heavy_modules_s": heavy, "sympy_imported": "sympy" in spent,
+            "matplotlib_imported": "matplotlib" in spent,
+            "total_import_s": round(sum(spent.values()), 4), "returncode": r.returncode,
+            "top": sorted(((round(v, 4), n) for n, v in spent.items()), reverse=True)[:8]}
 
 
 def axisym_markdown(res: dict) -> str:
@@ -678,17 +679,20 @@ def axisym_markdown(res: dict) -> str:
     elif "dedalus_error" in res:
         lines.append(f"| Dedalus | not run: {res['dedalus_error']} | | |")
     if c and d:
-        lines += ["", f"Dedalus (build + solve) / curvedspin, first calls: "
-                  f"{(d['first_build_s'][0] + d['first_solve_s'][0]) / c['first_call_s'][0]:.1f}×;"
+        first = (d['first_build_s'][0] + d['first_solve_s'][0]) / c['first_call_s'][0]
+        lines += ["", f"Dedalus (build + solve) / curvedspin, first calls: {first:.1f}×;"
                   f" solve only / curvedspin first call: "
                   f"{d['first_solve_s'][0] / c['first_call_s'][0]:.1f}×; warm: "
                   f"{(d['warm_build_s'][0] + d['warm_solve_s'][0]) / c['warm_call_s'][0]:.1f}×"
-                  f" and {d['warm_solve_s'][0] / c['warm_call_s'][0]:.1f}×."]
+                  f" and {d['warm_solve_s'][0] / c['warm_call_s'][0]:.1f}× (target: ≥ 5×). "
+                  f"Imports before the timed calls: curvedspin {st(c['import_s'])} s, Dedalus "
+                  f"{st(d['import_s'])} s."]
     w = res["whole_process_s"]
     im = res["imports"]
-    lines += ["", f"Whole process `{res['whole_process_cmd']}`: {st(w)} s. Heavy modules it "
-              f"imports (cumulative import s, `python -X importtime`): "
-              + ", ".join(f"{k} {v:.2f}" for k, v in im["heavy_modules_s"].items())
+    lines += ["", f"Whole process `{res['whole_process_cmd']}`: {st(w)} s. Import time by "
+              f"package (`python -X importtime`, self times summed; all imports "
+              f"{im.get('total_import_s', float('nan')):.2f} s): "
+              + ", ".join(f"{k} {v:.3f}" for k, v in im["heavy_modules_s"].items())
               + f"; sympy imported: {im['sympy_imported']}, matplotlib imported: "
               f"{im['matplotlib_imported']}."]
     return "\n".join(lines)

@@ -4,6 +4,13 @@ Every entry documents its coordinates (in the order that fixes the frame e_1 = �
 e_2 = the Gram–Schmidt completion) and its parameters with their defaults. ``SURFACES`` maps
 the command-line names to a :class:`SurfaceSpec`; :func:`make_surface` validates user
 parameters (numbers or safe formulas, see :mod:`classical.formula`) and builds the manifold.
+
+The surfaces of revolution with closed forms (sphere, spheroid, torus) also have a numeric
+:class:`~classical.revolution.RevolutionProfile` (``SurfaceSpec.profile``,
+:func:`surface_profile`): the same ρ(t), √g_tt(t), ω_φ(t) as their Manifold, written out in
+numpy, which is all the spectral axisymmetric solver needs. Importing this module, resolving
+numeric parameters and building those profiles do not import sympy (the start-up of
+``curvedspin eigs --method axisym``); the symbolic factories import it when called.
 """
 
 from __future__ import annotations
@@ -11,15 +18,21 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import sympy as sp
+import numpy as np
 
 from .errors import CurvedspinError
-from .formula import FormulaError, parse_formula, parse_number
-from .geometry import GeometryError, Manifold
+from .revolution import RevolutionProfile
+
+if TYPE_CHECKING:
+    import sympy as sp
+
+    from .geometry import Manifold
 
 __all__ = ["sphere", "spheroid", "torus", "revolution", "graph", "SurfaceSpec", "SURFACES",
-           "make_surface", "resolve_params", "SurfaceError"]
+           "make_surface", "resolve_params", "surface_profile", "sphere_profile",
+           "spheroid_profile", "torus_profile", "SurfaceError"]
 
 
 class SurfaceError(CurvedspinError):
@@ -28,6 +41,8 @@ class SurfaceError(CurvedspinError):
 
 def _number(x: float) -> sp.Expr:
     """An exact sympy number where x is an integer (keeps the symbolic results tidy)."""
+    import sympy as sp
+
     x = float(x)
     return sp.Integer(int(x)) if x.is_integer() else sp.Float(x)
 
@@ -37,6 +52,13 @@ def _positive(name: str, value: float) -> None:
         raise SurfaceError(f"{name} must be a positive number, got {value}")
 
 
+def _check_torus(R: float, r: float) -> None:
+    _positive("R", R)
+    _positive("r", r)
+    if not r < R:
+        raise SurfaceError(f"the torus needs R > r > 0, got R={R}, r={r}")
+
+
 def sphere(radius: float = 1.0) -> Manifold:
     """The round sphere of radius R.
 
@@ -44,6 +66,10 @@ def sphere(radius: float = 1.0) -> Manifold:
     Frame e_1 = ∂_θ/R, e_2 = ∂_φ/(R sinθ); e_1 × e_2 is the outward normal.
     Coframe θ^1 = R dθ, θ^2 = R sinθ dφ, connection ω = −cosθ dφ, K = 1/R².
     """
+    import sympy as sp
+
+    from .geometry import Manifold
+
     _positive("radius", radius)
     th, ph = sp.symbols("theta phi", real=True)
     R = _number(radius)
@@ -58,6 +84,10 @@ def spheroid(a: float = 1.0, c: float = 0.5) -> Manifold:
     Coordinates (θ, φ) ∈ (0, π) × [0, 2π), X = (a sinθ cosφ, a sinθ sinφ, c cosθ);
     e_1 ∥ ∂_θ (along the meridian, southward), e_2 ∥ ∂_φ; e_1 × e_2 is the outward normal.
     """
+    import sympy as sp
+
+    from .geometry import Manifold
+
     _positive("a", a)
     _positive("c", c)
     th, ph = sp.symbols("theta phi", real=True)
@@ -75,10 +105,11 @@ def torus(R: float = 2.0, r: float = 1.0) -> Manifold:
     X = ((R + r cosθ) cosφ, (R + r cosθ) sinφ, r sinθ). e_1 ∥ ∂_θ, e_2 ∥ ∂_φ; e_1 × e_2 is
     the inward normal (toward the tube's core circle). K = cosθ / (r (R + r cosθ)).
     """
-    _positive("R", R)
-    _positive("r", r)
-    if not r < R:
-        raise SurfaceError(f"the torus needs R > r > 0, got R={R}, r={r}")
+    import sympy as sp
+
+    from .geometry import Manifold
+
+    _check_torus(R, r)
     th, ph = sp.symbols("theta phi", real=True)
     RR, rr = _number(R), _number(r)
     rho = RR + rr * sp.cos(th)
@@ -103,6 +134,11 @@ def revolution(rho: str = "sin(t)", z: str = "cos(t)", tmin: float = 0.0,
     runs south to north; on a closed profile traversed counter-clockwise in the (ρ, z)
     half-plane it points inward (like the torus).
     """
+    import sympy as sp
+
+    from .formula import FormulaError, parse_formula
+    from .geometry import Manifold
+
     t, ph = sp.symbols("t phi", real=True)
     try:
         rho_e, z_e = parse_formula(rho, [t]), parse_formula(z, [t])
@@ -123,7 +159,7 @@ def revolution(rho: str = "sin(t)", z: str = "cos(t)", tmin: float = 0.0,
 def _check_profile(t: sp.Symbol, rho: sp.Expr, z: sp.Expr, tmin: float, tmax: float,
                    samples: int = 2001) -> None:
     """Refuse profiles that are not finite, not positive inside, or not regular (speed 0)."""
-    import numpy as np
+    import sympy as sp
 
     tt = np.linspace(tmin, tmax, samples)
     f = sp.lambdify(t, [rho, z, sp.diff(rho, t), sp.diff(z, t)], "numpy")
@@ -155,6 +191,11 @@ def graph(h: str = "0.2*sin(x)*cos(y)", Lx: float = 2 * math.pi,
     e_1 ∥ ∂_x, e_2 the Gram–Schmidt completion of ∂_y; e_1 × e_2 is the upward normal.
     h must be periodic with periods Lx, Ly (checked numerically). Total curvature is zero.
     """
+    import sympy as sp
+
+    from .formula import FormulaError, parse_formula
+    from .geometry import Manifold
+
     _positive("Lx", Lx)
     _positive("Ly", Ly)
     x, y = sp.symbols("x y", real=True)
@@ -162,7 +203,6 @@ def graph(h: str = "0.2*sin(x)*cos(y)", Lx: float = 2 * math.pi,
         h_e = parse_formula(h, [x, y])
     except FormulaError as exc:
         raise SurfaceError(f"height: {exc}") from None
-    import numpy as np
 
     f = sp.lambdify((x, y), [h_e, sp.diff(h_e, x), sp.diff(h_e, y)], "numpy")
     xs, ys = np.meshgrid(np.linspace(0, Lx, 65), np.linspace(0, Ly, 65), indexing="ij")
@@ -183,27 +223,82 @@ def graph(h: str = "0.2*sin(x)*cos(y)", Lx: float = 2 * math.pi,
                     periodic=[True, True], name="graph", params={"h": h, "Lx": Lx, "Ly": Ly})
 
 
+# ---------------------------------------------------------------------------- closed forms
+# The numeric profiles of the surfaces of revolution above: (ρ, √g_tt, ω_φ) and the meridian
+# (ρ, z) in the same chart, written out from their embeddings (ω_φ = −ρ'/√g_tt; the module
+# doc of classical.revolution). They validate their parameters with the same checks and
+# messages as the symbolic factories, and agree with them to rounding (tests).
+def sphere_profile(radius: float = 1.0) -> RevolutionProfile:
+    """The sphere of radius R, numerically: ρ = R sinθ, √g_tt = R, ω_φ = −cosθ, z = R cosθ."""
+    _positive("radius", radius)
+    R = float(radius)
+
+    def geometry(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return R * np.sin(t), np.full_like(t, R), -np.cos(t)
+
+    return RevolutionProfile.from_closed_form(
+        geometry, lambda t: (R * np.sin(t), R * np.cos(t)), t_range=(0.0, math.pi),
+        periodic=False, name="sphere", params={"radius": R}, coords=("theta", "phi"))
+
+
+def spheroid_profile(a: float = 1.0, c: float = 0.5) -> RevolutionProfile:
+    """The spheroid, numerically: ρ = a sinθ, z = c cosθ, √g_tt = √(a²cos²θ + c²sin²θ),
+    ω_φ = −a cosθ/√g_tt."""
+    _positive("a", a)
+    _positive("c", c)
+    A, C = float(a), float(c)
+
+    def geometry(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        cos, sin = np.cos(t), np.sin(t)
+        sg = np.hypot(A * cos, C * sin)
+        return A * sin, sg, -A * cos / sg
+
+    return RevolutionProfile.from_closed_form(
+        geometry, lambda t: (A * np.sin(t), C * np.cos(t)), t_range=(0.0, math.pi),
+        periodic=False, name="spheroid", params={"a": A, "c": C}, coords=("theta", "phi"))
+
+
+def torus_profile(R: float = 2.0, r: float = 1.0) -> RevolutionProfile:
+    """The torus, numerically: ρ = R + r cosθ, z = r sinθ, √g_tt = r, ω_φ = sinθ
+    (θ periodic)."""
+    _check_torus(R, r)
+    RR, rr = float(R), float(r)
+
+    def geometry(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return RR + rr * np.cos(t), np.full_like(t, rr), np.sin(t)
+
+    return RevolutionProfile.from_closed_form(
+        geometry, lambda t: (RR + rr * np.cos(t), rr * np.sin(t)),
+        t_range=(0.0, 2 * math.pi), periodic=True, name="torus", params={"R": RR, "r": rr},
+        coords=("theta", "phi"))
+
+
 @dataclass(frozen=True)
 class SurfaceSpec:
     """A catalogue entry: the factory, its coordinates and its parameters with defaults.
 
     A parameter whose default is a string is a formula (kept as text, parsed by the
-    factory); the others are numbers (``"2*pi"`` is accepted).
+    factory); the others are numbers (``"2*pi"`` is accepted). ``profile``, for surfaces of
+    revolution with closed forms, builds the numeric profile from the same parameters.
     """
 
     factory: Callable[..., Manifold]
     coords: tuple[str, ...]
     params: Mapping[str, float | str] = field(default_factory=dict)
     summary: str = ""
+    profile: Callable[..., RevolutionProfile] | None = None
 
 
 SURFACES: dict[str, SurfaceSpec] = {
     "sphere": SurfaceSpec(sphere, ("theta", "phi"), {"radius": 1.0},
-                          "round sphere, X = radius (sinθ cosφ, sinθ sinφ, cosθ)"),
+                          "round sphere, X = radius (sinθ cosφ, sinθ sinφ, cosθ)",
+                          sphere_profile),
     "spheroid": SurfaceSpec(spheroid, ("theta", "phi"), {"a": 1.0, "c": 0.5},
-                            "X = (a sinθ cosφ, a sinθ sinφ, c cosθ); oblate c < a, prolate c > a"),
+                            "X = (a sinθ cosφ, a sinθ sinφ, c cosθ); oblate c < a, prolate c > a",
+                            spheroid_profile),
     "torus": SurfaceSpec(torus, ("theta", "phi"), {"R": 2.0, "r": 1.0},
-                         "X = ((R + r cosθ) cosφ, (R + r cosθ) sinφ, r sinθ), θ poloidal"),
+                         "X = ((R + r cosθ) cosφ, (R + r cosθ) sinφ, r sinθ), θ poloidal",
+                         torus_profile),
     "revolution": SurfaceSpec(revolution, ("t", "phi"),
                               {"rho": "sin(t)", "z": "cos(t)", "tmin": 0.0, "tmax": math.pi},
                               "X = (rho(t) cosφ, rho(t) sinφ, z(t)), t in (tmin, tmax)"),
@@ -228,18 +323,44 @@ def resolve_params(name: str, params: Mapping[str, str | float] | None = None
         if isinstance(spec.params[key], str):
             values[key] = str(raw)
             continue
-        try:
-            values[key] = parse_number(raw, key)
-        except FormulaError as exc:
-            raise SurfaceError(f"parameter {key}: {exc}") from None
+        values[key] = _parse_number(raw, key)
     return values
+
+
+def _parse_number(raw: str | float, key: str) -> float:
+    """A numeric parameter: plain finite numbers directly, the rest (``2*pi``, bad input)
+    by :func:`classical.formula.parse_number`, which imports sympy."""
+    if not isinstance(raw, bool):
+        try:
+            value = float(raw)
+        except (TypeError, ValueError):
+            value = math.nan
+        if math.isfinite(value):
+            return value
+    from .formula import FormulaError, parse_number
+
+    try:
+        return parse_number(raw, key)
+    except FormulaError as exc:
+        raise SurfaceError(f"parameter {key}: {exc}") from None
 
 
 def make_surface(name: str = "sphere", params: Mapping[str, str | float] | None = None
                  ) -> Manifold:
     """Build catalogue surface ``name`` with ``params`` (strings are parsed safely)."""
+    from .geometry import GeometryError
+
     values = resolve_params(name, params)
     try:
         return SURFACES[name].factory(**values)
     except GeometryError as exc:
         raise SurfaceError(str(exc)) from None
+
+
+def surface_profile(name: str = "sphere", params: Mapping[str, str | float] | None = None
+                    ) -> RevolutionProfile | None:
+    """The closed-form numeric profile of catalogue surface ``name`` (no sympy), or None if
+    it has none (``revolution``, ``graph``: build the Manifold, :func:`make_surface`)."""
+    values = resolve_params(name, params)
+    factory = SURFACES[name].profile
+    return None if factory is None else factory(**values)

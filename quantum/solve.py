@@ -19,15 +19,23 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from classical.errors import CurvedspinError
+from classical.revolution import RevolutionProfile
+from classical.surfaces import make_surface, resolve_params, surface_profile
 
-from .bundle import DiscreteBundle, assemble
 from .discretisations import METHODS, check_fits, default_resolution, discretise
+from .discretisations.axisym import axisym_spectrum, is_axisymmetric
 from .exact import sphere_eigenvalues
 from .spectrum import DENSE_LIMIT, Multiplet, group_multiplets, lowest_eigenpairs
 from .spin import parse_spin
 
 if TYPE_CHECKING:
     from classical.geometry import Manifold
+
+    from .bundle import DiscreteBundle
+
+# Imports: this module is the library's front door and its axisym path must start without
+# sympy. Everything above is numpy/scipy only (classical.surfaces imports sympy only when a
+# symbolic Manifold is built); bundle, grid and mesh modules are imported where used.
 
 __all__ = ["SpectrumResult", "solve_spectrum", "resolve_method", "GROUP_RTOL"]
 
@@ -78,17 +86,21 @@ class SpectrumResult:
         return np.abs(self.eigenvalues - self.exact) / np.maximum(np.abs(self.exact), scale)
 
 
-def resolve_method(method: str, manifold: Manifold | None) -> str:
-    """``auto``: axisym on surfaces of revolution, otherwise mesh (always mesh for files)."""
+def resolve_method(method: str, manifold: Manifold | RevolutionProfile | None) -> str:
+    """``auto``: axisym on surfaces of revolution, otherwise mesh (always mesh for files;
+    always axisym for a numeric RevolutionProfile, which only that method can use)."""
     if method not in ("auto", *METHODS):
         raise CurvedspinError(f"unknown method {method!r} (known: auto, {', '.join(METHODS)})")
     if manifold is None:
         if method not in ("auto", "mesh"):
             raise CurvedspinError(f"a mesh file is solved by the mesh method, not {method}")
         return "mesh"
+    if isinstance(manifold, RevolutionProfile):
+        if method not in ("auto", "axisym"):
+            raise CurvedspinError(f"a RevolutionProfile is solved by the axisym method, not "
+                                  f"{method} (give a Manifold)")
+        return "axisym"
     if method == "auto":
-        from .discretisations.axisym import is_axisymmetric
-
         return "axisym" if is_axisymmetric(manifold) else "mesh"
     return method
 
@@ -99,7 +111,7 @@ def _check_positive_int(name: str, value: object) -> int:
     return int(value)
 
 
-def solve_spectrum(surface: str | Manifold = "sphere", *,
+def solve_spectrum(surface: str | Manifold | RevolutionProfile = "sphere", *,
                    params: Mapping[str, str | float] | None = None,
                    spin: str | float | Fraction = 1, method: str = "auto",
                    resolution: int | None = None, k: int = 20, hbar: float = 1.0,
@@ -109,13 +121,17 @@ def solve_spectrum(surface: str | Manifold = "sphere", *,
                    memory_report=None) -> SpectrumResult:
     """The k lowest levels of Ĥ = (ħ²/2m) D*D for spin weight s.
 
-    ``surface`` is a catalogue name (parameters in ``params``) or a Manifold; ``mesh`` a
-    triangle mesh file instead (OBJ, OFF, PLY, STL). ``spin_structure`` ("pp", "pa", "ap",
-    "aa") chooses the spinor periodicity round the two coordinate loops of a torus-like
-    surface (default "pp"); surfaces with poles have only one. ``solver`` picks the sparse
-    eigen-solver of grid and mesh (auto, lanczos, arpack, dense, slepc: see
-    :mod:`quantum.spectrum`); ``memory_report``, a callable, receives a one-line memory
-    estimate before a large solve (see :func:`quantum.discretisations.check_fits`).
+    ``surface`` is a catalogue name (parameters in ``params``), a Manifold, or a numeric
+    RevolutionProfile (axisym only); ``mesh`` a triangle mesh file instead (OBJ, OFF, PLY,
+    STL). A catalogue surface of revolution with closed forms (sphere, spheroid, torus) solved
+    by ``axisym`` or ``auto`` never builds its symbolic Manifold: the solver needs only its
+    numeric profile (:func:`classical.surfaces.surface_profile`), exact to rounding.
+    ``spin_structure`` ("pp", "pa", "ap", "aa") chooses the spinor periodicity round the two
+    coordinate loops of a torus-like surface (default "pp"); surfaces with poles have only
+    one. ``solver`` picks the sparse eigen-solver of grid and mesh (auto, lanczos, arpack,
+    dense, slepc: see :mod:`quantum.spectrum`); ``memory_report``, a callable, receives a
+    one-line memory estimate before a large solve (see
+    :func:`quantum.discretisations.check_fits`).
     """
     s = parse_spin(spin)
     k = _check_positive_int("k", k)
@@ -126,13 +142,16 @@ def solve_spectrum(surface: str | Manifold = "sphere", *,
     t0 = time.perf_counter()
     if mesh is not None:
         manifold, name, values = None, Path(mesh).name, {}
-    elif not isinstance(surface, str):     # a Manifold (sympy only on this path)
+    elif not isinstance(surface, str):     # a Manifold or a RevolutionProfile
         manifold, name, values = surface, surface.name, dict(surface.params)
     else:
-        from classical.surfaces import make_surface, resolve_params
-
         values = resolve_params(surface, params)
-        manifold, name = make_surface(surface, values), surface
+        name = surface
+        # the axisym solver reads only ρ, √g_tt, ω_φ: closed forms where the catalogue has
+        # them, otherwise the symbolic Manifold (sympy: ~0.5 s of set-up for the sphere)
+        manifold = surface_profile(surface, values) if method in ("auto", "axisym") else None
+        if manifold is None:
+            manifold = make_surface(surface, values)
     meth = resolve_method(method, manifold)
     if meth == "axisym":
         res = _solve_axisym(manifold, s, k, resolution, hbar, mass, spin_structure, t0)
@@ -152,6 +171,7 @@ def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: st
                   s: Fraction, k: int, resolution: int | None, hbar: float, mass: float,
                   spin_structure: str | None, t0: float, solver: str = "auto",
                   memory_report=None) -> SpectrumResult:
+    from .bundle import assemble
     from .discretisations.mesh import mesh_bundle, total_holonomy
 
     info: dict = {}
@@ -209,27 +229,27 @@ def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: st
     )
 
 
-def _solve_axisym(manifold: Manifold, s: Fraction, k: int, resolution: int | None,
-                  hbar: float, mass: float, spin_structure: str | None,
-                  t0: float) -> SpectrumResult:
-    from .discretisations.axisym import axisym_spectrum
-
+def _solve_axisym(manifold: Manifold | RevolutionProfile, s: Fraction, k: int,
+                  resolution: int | None, hbar: float, mass: float,
+                  spin_structure: str | None, t0: float) -> SpectrumResult:
     t1 = time.perf_counter()
     ax = axisym_spectrum(manifold, s, k, hbar=hbar, mass=mass, resolution=resolution,
                          spin_structure=spin_structure or "pp")
     t2 = time.perf_counter()
-    # eigenfunctions on a (t, φ) grid of cell centres, with their quadrature areas
-    (a, b), (c, d) = manifold.domain
+    # eigenfunctions on a (t, φ) grid of cell centres, with their quadrature areas; ψ is
+    # f(t)e^{imφ}, so the basis is evaluated on the nt values of t only (evaluate_grid)
+    profile = ax.profile
+    (a, b), (c, d) = profile.domain
     nt, nphi = _SAMPLE_GRID
     tt = a + (b - a) * (np.arange(nt) + 0.5) / nt
     pp = c + (d - c) * (np.arange(nphi) + 0.5) / nphi
     T, P = np.meshgrid(tt, pp, indexing="ij")
-    vec = ax.evaluate(T, P)
-    area = manifold.volume_element_at(T, P).ravel() * (b - a) * (d - c) / (nt * nphi)
+    vec = ax.evaluate_grid(tt, pp)
+    area = np.repeat(profile.volume_element_at(tt) * ((b - a) * (d - c) / (nt * nphi)), nphi)
     return SpectrumResult(
         surface="", params={}, spin=s, method="axisym", resolution=ax.resolution,
         dof=ax.resolution * len(ax.blocks), eigenvalues=ax.eigenvalues, eigenvectors=vec,
-        xyz=manifold.embed(T, P).reshape(-1, 3), weights=area, multiplets=[],
+        xyz=profile.embed(T, P).reshape(-1, 3), weights=area, multiplets=[],
         timings={"assemble_s": t1 - t0, "solve_s": t2 - t1},
         info={"m": ax.m, "blocks": len(ax.blocks), "spin_structure": ax.spin_structure},
     )

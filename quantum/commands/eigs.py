@@ -1,8 +1,13 @@
 """``curvedspin eigs`` (the default command): the k lowest levels of Hψ = E Mψ.
 
-    curvedspin [eigs] [--surface sphere] [--param radius=1] [--spin S] [--method grid|mesh|auto]
-               [--resolution N] [--k K] [--hbar H] [--mass M] [--json] [--out FILE.npz]
-               [--plot FILE.png] [--quiet]
+    curvedspin [eigs] [--surface sphere] [--param radius=1] [--spin S]
+               [--method auto|axisym|grid|mesh] [--resolution N] [--k K] [--hbar H]
+               [--mass M] [--json] [--out FILE.npz] [--plot FILE.png] [--quiet]
+
+Start-up: this module imports only argparse/json and the shared command helpers; the library
+(numpy, scipy; sympy only where a symbolic Manifold is built, matplotlib only for --plot) is
+imported inside ``run``, so ``--method axisym`` on a catalogue sphere, spheroid or torus runs
+without sympy or matplotlib (tests/test_axisym_fast.py checks it).
 """
 
 from __future__ import annotations

@@ -19,16 +19,18 @@ from typing import TYPE_CHECKING
 
 from classical.errors import CurvedspinError
 
-from ..bundle import DiscreteBundle
-from .mesh import MeshError, TriangleMesh, geodesic_sphere, icosphere, mesh_bundle
-
 if TYPE_CHECKING:
     from classical.geometry import Manifold
 
-# grid and surface_mesh need the symbolic geometry (sympy): imported when first used, so that
-# the mesh-file path starts without it
+    from ..bundle import DiscreteBundle
+
+# the discretisation modules are imported when first used: grid and surface_mesh need the
+# symbolic geometry (sympy), so the mesh-file path starts without it; mesh (and the bundle,
+# scipy.sparse) is not needed by the axisym path
 _LAZY = {"GridError": "grid", "grid_bundle": "grid", "grid_shape": "grid",
-         "mesh_surface": "surface_mesh", "surface_mesh_bundle": "surface_mesh"}
+         "mesh_surface": "surface_mesh", "surface_mesh_bundle": "surface_mesh",
+         "MeshError": "mesh", "TriangleMesh": "mesh", "geodesic_sphere": "mesh",
+         "icosphere": "mesh", "mesh_bundle": "mesh"}
 
 
 def __getattr__(name: str):

@@ -45,6 +45,12 @@ as blocks are added and never lies below the true k-th level: every later block 
 above E_k and no level below it is missed. The minimum is taken over 4096 samples of the
 profile; the 1 % discount covers the sampling error (relative O(10⁻⁶) for smooth profiles).
 
+**Geometry.** The solver reads the surface only through a
+:class:`~classical.revolution.RevolutionProfile` (ρ, √g_tt, ω_φ as functions of t): given a
+Manifold, it checks that the chart is one of revolution and evaluates the profile from its
+lambdified metric and connection; the catalogue's sphere, spheroid and torus give closed
+forms directly (:func:`classical.surfaces.surface_profile`), which needs no sympy at all.
+
 **Resolution.** n basis functions per block (n = 48 by default). With ``resolution=None`` the
 solve is repeated with n doubled while an eigenvector of the k lowest levels keeps a
 coefficient tail (the norm of its last n/8 coefficients) above 10⁻⁸ (eigenvalue errors go like
@@ -55,19 +61,25 @@ the tail squared: ≲ 10⁻¹⁴), up to n = 768. The catalogue surfaces converg
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.special import gammaln
 
 from classical.errors import CurvedspinError
-from classical.geometry import Manifold
+from classical.revolution import RevolutionProfile
 
 from ..spin import is_half_integer, parse_spin
+
+if TYPE_CHECKING:
+    from classical.geometry import Manifold
+
+    Surface = Manifold | RevolutionProfile
 
 __all__ = ["AxisymError", "AxisymSpectrum", "SPIN_STRUCTURES", "DEFAULT_RESOLUTION",
            "is_axisymmetric", "axisym_spectrum", "block_matrices", "block_lower_bound",
@@ -82,6 +94,7 @@ _BOUND_SAFETY = 0.99
 _POLE_TOL = 1e-12       # g_φφ(end) / max g_φφ below this: the end is a pole (as in grid.py)
 _SYMMETRY_TOL = 1e-10   # relative φ-dependence / off-diagonal metric allowed
 _MAX_BLOCKS = 20000
+_BATCH_ELEMENTS = 1 << 20  # basis values (blocks × n × nodes) evaluated together, 8 MiB each
 
 
 class AxisymError(CurvedspinError):
@@ -89,8 +102,10 @@ class AxisymError(CurvedspinError):
 
 
 # ---------------------------------------------------------------------------- geometry
-def _symmetry_problem(manifold: Manifold) -> str | None:
+def _symmetry_problem(manifold: Surface) -> str | None:
     """Why ``manifold`` is not a surface of revolution in its chart, or None if it is."""
+    if isinstance(manifold, RevolutionProfile):
+        return None
     m = manifold
     if m.dim != 2:
         return f"the axisymmetric solver needs a surface, got dimension {m.dim}"
@@ -119,27 +134,35 @@ def _symmetry_problem(manifold: Manifold) -> str | None:
     return None
 
 
-def is_axisymmetric(manifold: Manifold) -> bool:
-    """True if the chart is (t, φ) with g = g_tt(t) dt² + ρ(t)² dφ², φ of period 2π."""
+def is_axisymmetric(manifold: Surface) -> bool:
+    """True if the chart is (t, φ) with g = g_tt(t) dt² + ρ(t)² dφ², φ of period 2π (always
+    for a RevolutionProfile)."""
     return _symmetry_problem(manifold) is None
 
 
-class _Profile:
-    """ρ(t), √g_tt(t), ω_φ(t) of a surface of revolution, with cached quadrature grids."""
+def revolution_profile(manifold: Surface) -> RevolutionProfile:
+    """The numeric profile of a surface of revolution (a RevolutionProfile is returned as it
+    is); AxisymError if the Manifold's chart is not one of revolution."""
+    if isinstance(manifold, RevolutionProfile):
+        return manifold
+    problem = _symmetry_problem(manifold)
+    if problem:
+        raise AxisymError(problem)
+    return RevolutionProfile.from_manifold(manifold)
 
-    def __init__(self, manifold: Manifold) -> None:
-        problem = _symmetry_problem(manifold)
-        if problem:
-            raise AxisymError(problem)
-        self.manifold = manifold
-        (self.t0, self.t1), (self.phi0, _) = manifold.domain
+
+class _Profile:
+    """The checked profile of a surface of revolution, with cached quadrature grids."""
+
+    def __init__(self, manifold: Surface) -> None:
+        self.surface = surface = revolution_profile(manifold)
+        (self.t0, self.t1), (self.phi0, _) = surface.domain
         self.L = self.t1 - self.t0
-        self.periodic = bool(manifold.periodic[0])
+        self.periodic = bool(surface.periodic[0])
         self._grids: dict[tuple[str, int], tuple[np.ndarray, ...]] = {}
         mid = self.t0 + self.L * np.linspace(0.01, 0.99, 99)
-        g_mid = manifold.metric_at(mid, np.full_like(mid, self.phi0))[..., 1, 1]
-        g_end = manifold.metric_at(np.array([self.t0, self.t1]),
-                                   np.full(2, self.phi0))[..., 1, 1]
+        g_mid = self.at(mid)[0] ** 2
+        g_end = self.at(np.array([self.t0, self.t1]))[0] ** 2
         scale = float(np.max(g_mid))
         if not np.all(np.isfinite(g_mid)) or np.min(g_mid) <= 0:
             raise AxisymError("the profile radius ρ must be positive inside the chart")
@@ -168,12 +191,8 @@ class _Profile:
         self.omega_max = float(np.max(np.abs(w)))
 
     def at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(ρ, √g_tt, ω_φ) at the points t, from the Manifold's cached numeric evaluators."""
-        t = np.asarray(t, dtype=float)
-        phi = np.full_like(t, self.phi0)
-        g = self.manifold.metric_at(t, phi)
-        omega = self.manifold.connection_form_at(t, phi)[..., 0, 1, 1]
-        return np.sqrt(g[..., 1, 1]), np.sqrt(g[..., 0, 0]), np.asarray(omega, float)
+        """(ρ, √g_tt, ω_φ) at the points t."""
+        return self.surface.at(t)
 
     def grid(self, kind: str, nq: int) -> tuple[np.ndarray, ...]:
         """Quadrature (x, t, weights in t) and (ρ, √g_tt, ω_φ) there: once per size."""
@@ -200,31 +219,40 @@ def _leggauss(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 # ---------------------------------------------------------------------------- bases
-def _jacobi_orthonormal(n: int, alpha: float, beta: float, x: np.ndarray,
-                        derivative: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+def _jacobi_orthonormal(n: int, alpha: float | np.ndarray, beta: float | np.ndarray,
+                        x: np.ndarray, derivative: bool = True
+                        ) -> tuple[np.ndarray, np.ndarray | None]:
     """p_j(x), j < n, orthonormal for the weight (1 − x)^α (1 + x)^β on [−1, 1], and p_j'.
 
     Three-term recurrence of the Jacobi matrix (stable upward in j), differentiated for p_j';
-    shape (n, len(x)) (rows contiguous: each step is a few vector operations).
+    shape (n, len(x)). α and β may be arrays (one value per member of a batch): the shape is
+    then (batch, n, len(x)) and the batch shares each step's vector operations, which is what
+    the cost is at these sizes (a few μs per operation, whatever the length).
     """
     x = np.asarray(x, dtype=float).ravel()
-    ab = alpha + beta
-    log_mu0 = ((ab + 1) * math.log(2.0) + gammaln(alpha + 1) + gammaln(beta + 1)
-               - gammaln(ab + 2))
+    scalar = np.ndim(alpha) == 0 and np.ndim(beta) == 0
+    alpha, beta = (np.atleast_1d(np.asarray(v, dtype=float)) for v in (alpha, beta))
+    alpha, beta = np.broadcast_arrays(alpha, beta)
+    ab = (alpha + beta)[:, None]
+    log_mu0 = np.array([(p + q + 1) * math.log(2.0) + math.lgamma(p + 1) + math.lgamma(q + 1)
+                        - math.lgamma(p + q + 2) for p, q in zip(alpha, beta, strict=True)])
+    al, be = alpha[:, None], beta[:, None]
     j = np.arange(n + 1, dtype=float)
     two = 2 * j + ab
     with np.errstate(divide="ignore", invalid="ignore"):
-        diag = (beta**2 - alpha**2) / (two * (two + 2))
-        off = np.sqrt(4 * j * (j + alpha) * (j + beta) * (j + ab)
+        diag = (be**2 - al**2) / (two * (two + 2))
+        off = np.sqrt(4 * j * (j + al) * (j + be) * (j + ab)
                       / (two**2 * (two + 1) * (two - 1)))
-        inv = 1.0 / off          # inv[0] = ∞ is never used
-    diag[0] = (beta - alpha) / (ab + 2)
-    diag, inv, off = diag.tolist(), inv.tolist(), off.tolist()
-    P = np.empty((n, x.size))
-    P[0] = math.exp(-0.5 * log_mu0)
+        inv = 1.0 / off          # inv[:, 0] = ∞ is never used
+    diag[:, 0] = (beta - alpha) / (alpha + beta + 2)
+    # columns (one coefficient per batch member and step), shaped to broadcast over x
+    diag, off, inv = (np.ascontiguousarray(c.T)[:, :, None] for c in (diag, off, inv))
+    batch = len(alpha)
+    P = np.empty((n, batch, x.size))
+    P[0] = np.exp(-0.5 * log_mu0)[:, None]
     D = None
     if derivative:
-        D = np.empty((n, x.size))
+        D = np.empty((n, batch, x.size))
         D[0] = 0.0
     for i in range(n - 1):
         # x p_i = off_{i+1} p_{i+1} + diag_i p_i + off_i p_{i−1}
@@ -239,6 +267,10 @@ def _jacobi_orthonormal(n: int, alpha: float, beta: float, x: np.ndarray,
             if i:
                 nd -= off[i] * D[i - 1]
             np.multiply(nd, inv[i + 1], out=D[i + 1])
+    P = P.transpose(1, 0, 2)
+    D = D.transpose(1, 0, 2) if derivative else None
+    if scalar:
+        return P[0], (D[0] if derivative else None)
     return P, D
 
 
@@ -263,25 +295,41 @@ class _PoleBasis:
     def values(self, m: Fraction, x: np.ndarray, derivative: bool = False
                ) -> tuple[np.ndarray, np.ndarray | None]:
         """Basis values (and d/dt) at x ∈ [−1, 1]; shape (len(x), n)."""
-        a, b = self.exponents(m)
+        return self.values_many([m], x, derivative)[0]
+
+    def values_many(self, ms: list[Fraction], x: np.ndarray, derivative: bool = False
+                    ) -> list[tuple[np.ndarray, np.ndarray | None]]:
+        """``values`` of several blocks at the same points, in one batched recurrence."""
+        exps = np.array([self.exponents(m) for m in ms], dtype=float).reshape(-1, 2)
+        a, b = exps[:, :1], exps[:, 1:]                          # (blocks, 1)
         x = np.asarray(x, dtype=float).ravel()
-        P, D = _jacobi_orthonormal(self.n, 2 * a + 1, 2 * b + 1, x, derivative)
-        with np.errstate(divide="ignore"):
-            logw = (a * np.log1p(-x) if a else 0.0) + (b * np.log1p(x) if b else 0.0)
-        w = np.exp(logw) * np.ones_like(x)
-        F = (P * w).T
-        if not derivative:
-            return F, None
-        # (w p)' = w (p' + (b/(1+x) − a/(1−x)) p), dx/dt = 2/L; only used at interior nodes
-        dlog = b / (1 + x) - a / (1 - x)
-        dF = ((D + dlog * P) * (w * (2 / self.profile.L))).T
-        return F, dF
+        P, D = _jacobi_orthonormal(self.n, 2 * a[:, 0] + 1, 2 * b[:, 0] + 1, x, derivative)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # a = 0 or b = 0: no factor (also at x = ±1, where 0·log 0 would be NaN)
+            logw = (np.where(a > 0, a * np.log1p(-x), 0.0)
+                    + np.where(b > 0, b * np.log1p(x), 0.0))
+            w = np.exp(logw)[:, None, :]                         # (blocks, 1, len(x))
+            F = (P * w).transpose(0, 2, 1)
+            if not derivative:
+                return [(f, None) for f in F]
+            # (w p)' = w (p' + (b/(1+x) − a/(1−x)) p), dx/dt = 2/L; only at interior nodes
+            dlog = (b / (1 + x) - a / (1 - x))[:, None, :]
+            dF = ((D + dlog * P) * (w * (2 / self.profile.L))).transpose(0, 2, 1)
+        return list(zip(F, dF, strict=True))
 
     def matrices(self, m: Fraction) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(kinetic, potential, mass) matrices of block m, without the factor ħ²/2m."""
-        x, _, wt, rho, sg, om = self.profile.grid("legendre", self.quadrature_size(m))
-        F, dF = self.values(m, x, derivative=True)
-        return _assemble(F, dF, wt, rho, sg, om, float(m), float(self.spin))
+        return self.matrices_many([m])[0]
+
+    def matrices_many(self, ms: list[Fraction]
+                      ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """``matrices`` of several blocks: one quadrature grid (the largest they need; more
+        Gauss nodes only integrate more accurately) and one batched basis evaluation."""
+        nq = max(self.quadrature_size(m) for m in ms)
+        x, _, wt, rho, sg, om = self.profile.grid("legendre", nq)
+        return [_assemble(F, dF, wt, rho, sg, om, float(m), float(self.spin))
+                for m, (F, dF) in zip(ms, self.values_many(ms, x, derivative=True),
+                                      strict=True)]
 
     def to_x(self, t: np.ndarray) -> np.ndarray:
         p = self.profile
@@ -325,10 +373,19 @@ class _FourierBasis:
                                                 / self.profile.L)
         return F, dF
 
+    def values_many(self, ms: list[Fraction], tau: np.ndarray, derivative: bool = False
+                    ) -> list[tuple[np.ndarray, np.ndarray | None]]:
+        """The Fourier modes do not depend on m: one evaluation serves every block."""
+        return [self.values(ms[0], tau, derivative)] * len(ms) if ms else []
+
     def matrices(self, m: Fraction) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        x, _, wt, rho, sg, om = self.profile.grid("uniform", self.quadrature_size(m))
-        F, dF = self.values(m, x, derivative=True)
-        return _assemble(F, dF, wt, rho, sg, om, float(m), float(self.spin))
+        return self.matrices_many([m])[0]
+
+    def matrices_many(self, ms: list[Fraction]
+                      ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        x, _, wt, rho, sg, om = self.profile.grid("uniform", self.quadrature_size(ms[0]))
+        F, dF = self.values(ms[0], x, derivative=True)
+        return [_assemble(F, dF, wt, rho, sg, om, float(m), float(self.spin)) for m in ms]
 
     def to_x(self, t: np.ndarray) -> np.ndarray:
         p = self.profile
@@ -365,7 +422,7 @@ def _m_offset(profile: _Profile, spin: Fraction, spin_structure: str) -> Fractio
     return Fraction(1, 2) if spin_structure[1] == "a" else Fraction(0)
 
 
-def allowed_m(manifold: Manifold, spin: str | float | Fraction, m_max: float,
+def allowed_m(manifold: Surface, spin: str | float | Fraction, m_max: float,
               spin_structure: str = "pp") -> list[Fraction]:
     """The azimuthal numbers |m| ≤ m_max allowed for this surface, spin and spin structure."""
     s = parse_spin(spin)
@@ -386,7 +443,7 @@ def _lower_bound(profile: _Profile, spin: Fraction, m: Fraction) -> float:
                         / profile.bound_rho2))
 
 
-def block_lower_bound(manifold: Manifold, spin: str | float | Fraction, m: float, *,
+def block_lower_bound(manifold: Surface, spin: str | float | Fraction, m: float, *,
                       hbar: float = 1.0, mass: float = 1.0) -> float:
     """B(m) = (ħ²/2m) min_t (m − sω_φ)²/ρ²: no eigenvalue of block m lies below it."""
     s = parse_spin(spin)
@@ -401,7 +458,7 @@ def _make_basis(profile: _Profile, spin: Fraction, spin_structure: str, n: int
     return _PoleBasis(profile, spin, n)
 
 
-def block_matrices(manifold: Manifold, spin: str | float | Fraction, m: float, n: int, *,
+def block_matrices(manifold: Surface, spin: str | float | Fraction, m: float, n: int, *,
                    spin_structure: str = "pp", hbar: float = 1.0, mass: float = 1.0
                    ) -> tuple[np.ndarray, np.ndarray]:
     """(H, M) of azimuthal block m with n basis functions: H c = E M c (real symmetric).
@@ -452,6 +509,11 @@ class AxisymSpectrum:
     def k(self) -> int:
         return len(self.eigenvalues)
 
+    @property
+    def profile(self) -> RevolutionProfile:
+        """The surface's numeric profile (domain, area element, embedding)."""
+        return self._basis.profile.surface
+
     def block_functions(self, m: float, t: np.ndarray) -> np.ndarray:
         """f_j(t) of every eigenfunction of block m: shape (len(t), n), ∫|f_j|²ρ√g_tt dt = 1."""
         key = Fraction(m).limit_denominator(2)
@@ -471,17 +533,61 @@ class AxisymSpectrum:
         t, phi = t.ravel(), phi.ravel()
         x = self._basis.to_x(t)
         out = np.empty((t.size, self.k), dtype=complex)
-        for key in sorted(set(Fraction(v).limit_denominator(2) for v in self.m)):
-            sel = np.flatnonzero(self.m == float(key))
-            F, _ = self._basis.values(key, x)
+        for key, sel, F in self._block_values(x):
             f = F @ self.blocks[key][1][:, self.index[sel]]
             out[:, sel] = f * (np.exp(1j * float(key) * phi) / math.sqrt(2 * math.pi))[:, None]
         return out
 
+    def evaluate_grid(self, t: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        """ψ_n on the tensor grid t × φ: shape (len(t)·len(φ), k), rows in (t, φ) order.
 
-def _solve_block(basis: _PoleBasis | _FourierBasis, m: Fraction, shift: float
-                 ) -> tuple[np.ndarray, np.ndarray]:
-    """Eigenvalues (ascending) and M-orthonormal coefficient vectors of block m.
+        The same values as ``evaluate(T, P)`` on ``meshgrid(t, φ, indexing="ij")``, but the
+        separation ψ = f(t) e^{imφ}/√(2π) is used: the basis is evaluated at the len(t)
+        values of t only, not at every grid point.
+        """
+        t, phi = np.ravel(np.asarray(t, float)), np.ravel(np.asarray(phi, float))
+        x = self._basis.to_x(t)
+        # built level-major, (k, t, φ): each level is one contiguous slab (filling a column of
+        # a (points, k) array element by element is several times slower); returned as the
+        # transposed view, so column n, ψ_n, is contiguous in memory
+        out = np.empty((self.k, t.size, phi.size), dtype=complex)
+        for key, sel, F in self._block_values(x):
+            f = (F @ self.blocks[key][1][:, self.index[sel]]).T            # (levels, len(t))
+            wave = np.exp(1j * float(key) * phi) / math.sqrt(2 * math.pi)
+            out[sel] = f[:, :, None] * wave
+        return out.reshape(self.k, t.size * phi.size).T
+
+    def _block_values(self, x: np.ndarray) -> Iterator[tuple[Fraction, np.ndarray, np.ndarray]]:
+        """(m, positions of the returned levels in block m, basis values at x) for every
+        block with levels; the bases of several blocks are evaluated together, in batches of
+        bounded size."""
+        keys = sorted(set(Fraction(v).limit_denominator(2) for v in self.m))
+        size = max(1, _BATCH_ELEMENTS // (self.resolution * max(len(x), 1)))
+        for i in range(0, len(keys), size):
+            chunk = keys[i:i + size]
+            for key, (F, _) in zip(chunk, self._basis.values_many(chunk, x), strict=True):
+                yield key, np.flatnonzero(self.m == float(key)), F
+
+
+def _solve_blocks(basis: _PoleBasis | _FourierBasis, ms: list[Fraction],
+                  shift: Callable[[Fraction], float]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Eigenvalues (ascending) and M-orthonormal coefficient vectors of the blocks ms, their
+    bases evaluated in batches (at n = 48 the cost of a block's basis is mostly the
+    recurrence's Python-level steps, which a batch shares)."""
+    if not ms:
+        return []
+    size = max(1, _BATCH_ELEMENTS // (basis.n * max(basis.quadrature_size(m) for m in ms)))
+    out = []
+    for i in range(0, len(ms), size):
+        chunk = ms[i:i + size]
+        out += [_block_eigenpairs(K, V, M, shift(m))
+                for m, (K, V, M) in zip(chunk, basis.matrices_many(chunk), strict=True)]
+    return out
+
+
+def _block_eigenpairs(K: np.ndarray, V: np.ndarray, M: np.ndarray, shift: float
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues (ascending) and M-orthonormal eigenvectors of (K + V) c = E M c.
 
     The pencil is solved inverted, M v = μ (A + σM) v with E = 1/μ − σ, after scaling the
     basis to unit diagonal of A + σM. A = K + V has eigenvalues up to ∼n⁴, so the direct
@@ -489,7 +595,6 @@ def _solve_block(basis: _PoleBasis | _FourierBasis, m: Fraction, shift: float
     the scaled A + σM is well conditioned (κ ≲ 10³ measured) and the low levels, the large μ, come
     out to a few ε relative at every n.
     """
-    K, V, M = basis.matrices(m)
     A = K + V + shift * M
     d = 1.0 / np.sqrt(np.diag(A))
     A *= np.multiply.outer(d, d)
@@ -507,7 +612,7 @@ def _tail(c: np.ndarray) -> np.ndarray:
     return np.linalg.norm(c[-q:], axis=0) / np.linalg.norm(c, axis=0)
 
 
-def axisym_spectrum(manifold: Manifold, spin: str | float | Fraction, k: int, *,
+def axisym_spectrum(manifold: Surface, spin: str | float | Fraction, k: int, *,
                     hbar: float = 1.0, mass: float = 1.0, resolution: int | None = None,
                     spin_structure: str = "pp", m_max: float | None = None
                     ) -> AxisymSpectrum:
@@ -533,11 +638,32 @@ def axisym_spectrum(manifold: Manifold, spin: str | float | Fraction, k: int, *,
     profile = _Profile(manifold)
     _check_spin_structure(profile, s, spin_structure)
     n = DEFAULT_RESOLUTION if resolution is None else int(resolution)
-    while True:
-        result = _solve(profile, s, k, n, spin_structure, m_max, hbar, mass)
-        if resolution is not None or result.tail <= TAIL_TOLERANCE or n >= MAX_RESOLUTION:
-            return result
-        n = min(2 * n, MAX_RESOLUTION)
+    with _one_blas_thread():
+        while True:
+            result = _solve(profile, s, k, n, spin_structure, m_max, hbar, mass)
+            if resolution is not None or result.tail <= TAIL_TOLERANCE or n >= MAX_RESOLUTION:
+                return result
+            n = min(2 * n, MAX_RESOLUTION)
+
+
+_BLAS_CONTROLLER: list = []
+
+
+def _one_blas_thread() -> AbstractContextManager:
+    """BLAS/LAPACK on one thread for the block solves.
+
+    The blocks (n × n, n = 48 by default) are far too small to gain from threads, and threads
+    can cost a lot: on a 2-core machine with the other core busy, a threaded 48×48 eigh took
+    6 ms instead of 0.3 ms (measured), 20× on the whole solve. The threadpoolctl controller
+    (which finds the loaded BLAS libraries, ~3 ms) is made once per process.
+    """
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+        return nullcontext()
+    if not _BLAS_CONTROLLER:
+        _BLAS_CONTROLLER.append(ThreadpoolController())
+    return _BLAS_CONTROLLER[0].limit(limits=1, user_api="blas")
 
 
 def _solve(profile: _Profile, s: Fraction, k: int, n: int, spin_structure: str,
@@ -553,36 +679,33 @@ def _solve(profile: _Profile, s: Fraction, k: int, n: int, spin_structure: str,
         vals = np.concatenate([w for w, _ in blocks.values()]) if blocks else np.empty(0)
         return float(np.partition(vals, k - 1)[k - 1]) if len(vals) >= k else math.inf
 
+    def add(ms: list[Fraction]) -> None:
+        blocks.update(zip(ms, _solve_blocks(basis, ms, shift), strict=True))
+
     if m_max is not None:
-        for m in _lattice(offset, float(m_max)):
-            blocks[m] = _solve_block(basis, m, shift(m))
+        add(_lattice(offset, float(m_max)))
         if sum(len(w) for w, _ in blocks.values()) < k:
             raise AxisymError(f"|m| ≤ {m_max} gives fewer than k = {k} levels")
     else:
         # the core |m| ≤ |s| max|ω_φ| + 1, beyond which B(m) grows monotonically outward
         edge = abs(float(s)) * profile.omega_max
-        for m in _lattice(offset, edge + 1):
-            blocks[m] = _solve_block(basis, m, shift(m))
-        hi, lo = max(blocks), min(blocks)
-        open_hi = open_lo = True
-        while open_hi or open_lo:
+        add(_lattice(offset, edge + 1))
+        open_side = {1: True, -1: True}
+        while open_side[1] or open_side[-1]:
             if len(blocks) > _MAX_BLOCKS:
                 raise AxisymError("too many azimuthal blocks: k is too large")
-            for side in (1, -1):
-                if (open_hi if side > 0 else open_lo):
-                    m = (hi + 1) if side > 0 else (lo - 1)
-                    if abs(float(m)) > edge and \
-                            _BOUND_SAFETY * _lower_bound(profile, s, m) > kth():
-                        if side > 0:
-                            open_hi = False
-                        else:
-                            open_lo = False
-                        continue
-                    blocks[m] = _solve_block(basis, m, shift(m))
-                    if side > 0:
-                        hi = m
-                    else:
-                        lo = m
+            # one step outward on both open sides, both tested against the current E_k:
+            # it only falls as blocks are added, so this may solve a block more than testing
+            # them one after the other would, never one fewer
+            bound, step = kth(), []
+            for side, m in ((1, max(blocks) + 1), (-1, min(blocks) - 1)):
+                if not open_side[side]:
+                    continue
+                if abs(float(m)) > edge and _BOUND_SAFETY * _lower_bound(profile, s, m) > bound:
+                    open_side[side] = False
+                else:
+                    step.append(m)
+            add(step)
     keys = sorted(blocks)
     allw = np.concatenate([blocks[m][0] for m in keys])
     allm = np.concatenate([np.full(len(blocks[m][0]), float(m)) for m in keys])
