@@ -74,6 +74,11 @@ import scipy.linalg as sla
 from classical.errors import CurvedspinError
 from classical.revolution import RevolutionProfile
 
+try:
+    from threadpoolctl import ThreadpoolController
+except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+    ThreadpoolController = None
+
 from ..spin import is_half_integer, parse_spin
 
 if TYPE_CHECKING:
@@ -547,14 +552,13 @@ class AxisymSpectrum:
         """
         t, phi = np.ravel(np.asarray(t, float)), np.ravel(np.asarray(phi, float))
         x = self._basis.to_x(t)
-        # built level-major, (k, t, φ): each level is one contiguous slab (filling a column of
-        # a (points, k) array element by element is several times slower); returned as the
-        # transposed view, so column n, ψ_n, is contiguous in memory
-        out = np.empty((self.k, t.size, phi.size), dtype=complex)
+        f = np.empty((self.k, t.size))                                   # f_n(t)
         for key, sel, F in self._block_values(x):
-            f = (F @ self.blocks[key][1][:, self.index[sel]]).T            # (levels, len(t))
-            wave = np.exp(1j * float(key) * phi) / math.sqrt(2 * math.pi)
-            out[sel] = f[:, :, None] * wave
+            f[sel] = (F @ self.blocks[key][1][:, self.index[sel]]).T
+        wave = np.exp(1j * np.multiply.outer(self.m, phi)) / math.sqrt(2 * math.pi)
+        # one pass over the k·len(t)·len(φ) values, level-major (each ψ_n one contiguous
+        # slab), returned as the transposed view: column n is ψ_n
+        out = f[:, :, None] * wave[:, None, :]
         return out.reshape(self.k, t.size * phi.size).T
 
     def _block_values(self, x: np.ndarray) -> Iterator[tuple[Fraction, np.ndarray, np.ndarray]]:
@@ -657,9 +661,7 @@ def _one_blas_thread() -> AbstractContextManager:
     6 ms instead of 0.3 ms (measured), 20× on the whole solve. The threadpoolctl controller
     (which finds the loaded BLAS libraries, ~3 ms) is made once per process.
     """
-    try:
-        from threadpoolctl import ThreadpoolController
-    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+    if ThreadpoolController is None:  # pragma: no cover - threadpoolctl is a dependency
         return nullcontext()
     if not _BLAS_CONTROLLER:
         _BLAS_CONTROLLER.append(ThreadpoolController())
