@@ -8,16 +8,19 @@ Solver choice (measured on this machine, 2 cores, scipy 1.17; numbers in README,
 * SuperLU runs with one BLAS thread: its many small complex BLAS calls made a multi-threaded
   OpenBLAS factor a 40,962-unknown s = 1 problem 25× slower (28 s CPU against 1.0 s) on a
   busy machine, and every solve 3–9× slower.
-* ``lanczos`` (the default above DENSE_LIMIT): a geometric nested-dissection ordering of the
-  nodes (recursive median cuts along the principal axis, one-sided vertex separators), then
-  SuperLU with that ordering and no pivoting — 4.2M instead of COLAMD's 7.2M factor entries on
-  the 40,962-vertex icosphere, factored 3.5× faster — and a thick-restart *block* Lanczos
-  iteration on M^{1/2}A^{-1}M^{1/2} (M is diagonal) with full re-orthogonalisation. The
-  blocks make the solves 2.6–3× cheaper per vector (SuperLU's multi-right-hand-side solve)
-  and the orthogonalisation BLAS-3, and a block of b ≥ 6 vectors resolves the exact
-  degeneracies of symmetric meshes (icosahedral irreducible representations have dimension
-  ≤ 6), which a single-vector Krylov method finds only through rounding. It is Hermitian
-  for complex H too, where scipy's eigsh falls back to ARPACK's non-Hermitian Arnoldi.
+* ``lanczos`` (the default above DENSE_LIMIT): METIS nested dissection of the graph of A
+  (:func:`fill_reducing_order`; a geometric one from node positions if pymetis is missing),
+  then SuperLU with that ordering and no pivoting — 3.6M factor entries on the 40,962-vertex
+  icosphere against 4.2M for the geometric ordering and 7.2M for COLAMD — and a thick-restart
+  *block* Lanczos iteration on M^{1/2}A^{-1}M^{1/2} (M is diagonal) with full
+  re-orthogonalisation. The blocks make the solves 2–3× cheaper per vector (SuperLU's
+  multi-right-hand-side solve) and the orthogonalisation BLAS-3, and a block of b ≥ 6
+  vectors resolves the exact degeneracies of symmetric meshes (icosahedral irreducible
+  representations have dimension ≤ 6), which a single-vector Krylov method finds only through
+  rounding; a multiplicity above the block size (8) could be missed. It is Hermitian for
+  complex H too, where scipy's eigsh falls back to ARPACK's non-Hermitian Arnoldi. Where the
+  time goes (s = 1, 40,962 vertices, 50 pairs, one core): ~290 solves in blocks of 8, ~45 %;
+  Gram–Schmidt against the basis, ~25 %; the rest restarts, Cholesky QR, scaling.
 * ``arpack``: the previous path (COLAMD SuperLU, scipy eigsh; non-Hermitian Arnoldi for
   complex H), kept as a reference. ``dense``: LAPACK on the full matrices (the automatic
   choice up to DENSE_LIMIT unknowns). ``slepc``: :mod:`quantum.slepc` (PETSc/SLEPc, MPI).
@@ -37,7 +40,8 @@ import scipy.sparse.linalg as spla
 from classical.errors import CurvedspinError
 
 __all__ = ["Multiplet", "lowest_eigenpairs", "group_multiplets", "default_shift",
-           "block_lanczos", "nested_dissection", "ShiftInvert", "DENSE_LIMIT", "SOLVERS"]
+           "block_lanczos", "nested_dissection", "fill_reducing_order", "ShiftInvert",
+           "DENSE_LIMIT", "SOLVERS"]
 
 DENSE_LIMIT = 1500
 
@@ -120,6 +124,34 @@ def nested_dissection(xyz: np.ndarray, A: sps.spmatrix, leaf: int = 32) -> np.nd
     return np.concatenate(order)
 
 
+def fill_reducing_order(A: sps.spmatrix, coords: np.ndarray | None = None
+                        ) -> tuple[np.ndarray, str]:
+    """A symmetric fill-reducing permutation p (factor A[p][:, p]) and its name.
+
+    METIS's multilevel nested dissection of the graph of A (pymetis) where it is installed:
+    measured against :func:`nested_dissection` on icospheres, s = 1, 12–15 % fewer factor
+    entries (3.56M against 4.18M at 40,962 vertices, 16.8M against 19.2M at 163,842), a
+    factorisation 25–35 % and a block solve 18–24 % faster. Otherwise the geometric nested
+    dissection from node positions ``coords``.
+    """
+    A = sps.csr_matrix(A)
+    try:
+        import pymetis
+    except ImportError:
+        if coords is None:
+            raise CurvedspinError("a nested-dissection ordering needs pymetis or the node "
+                                  "positions") from None
+        return nested_dissection(coords, A), "geometric nested dissection"
+    n = A.shape[0]
+    A.sum_duplicates()
+    rows = np.repeat(np.arange(n), np.diff(A.indptr))
+    off = A.indices != rows                     # METIS takes the graph without self-loops
+    starts = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows[off], minlength=n), out=starts[1:])
+    perm, _ = pymetis.nested_dissection(pymetis.CSRAdjacency(starts, A.indices[off]))
+    return np.asarray(perm, dtype=np.int64), "METIS nested dissection"
+
+
 class NotConverged(CurvedspinError):
     """An iterative eigen-solver stopped before its tolerance."""
 
@@ -127,9 +159,9 @@ class NotConverged(CurvedspinError):
 class ShiftInvert:
     """x ↦ (H − σM)⁻¹ x by SuperLU, for one vector or a block.
 
-    ``coords`` (node positions) select the nested-dissection ordering and no pivoting (A is
-    positive definite for σ below the spectrum); without them, SuperLU's COLAMD with partial
-    pivoting.
+    ``coords`` (node positions) select a nested-dissection ordering
+    (:func:`fill_reducing_order`) and no pivoting (A is positive definite for σ below the
+    spectrum); without them, SuperLU's COLAMD with partial pivoting.
     """
 
     def __init__(self, H: sps.spmatrix, M: sps.spmatrix, sigma: float,
@@ -138,25 +170,36 @@ class ShiftInvert:
         self.shape, self.dtype = A.shape, A.dtype
         with _one_blas_thread():
             if coords is None:
-                self.perm = None
+                self.perm, self.ordering = None, "COLAMD"
                 self.lu = spla.splu(A)
             else:
-                p = nested_dissection(coords, A)
+                p, self.ordering = fill_reducing_order(A, coords)
                 self.perm, self.iperm = p, np.argsort(p)
                 self.lu = spla.splu(sps.csc_matrix(A[p][:, p]), permc_spec="NATURAL",
                                     diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
     @property
     def fill(self) -> int:
-        """Entries of the L and U factors."""
-        return int(self.lu.L.nnz + self.lu.U.nnz)
+        """Entries SuperLU stores for L and U (its supernodal storage, explicit zeros
+        included; ``lu.L``/``lu.U`` would copy both factors just to count them)."""
+        return int(self.lu.nnz)
 
     def solve(self, x: np.ndarray) -> np.ndarray:
         """A⁻¹x (call it inside one-BLAS-thread context, as lowest_eigenpairs does)."""
+        x = np.asarray(x, dtype=self.dtype)
         if self.perm is None:
-            return self.lu.solve(np.asarray(x, dtype=self.dtype))
-        y = self.lu.solve(np.ascontiguousarray(x[self.perm], dtype=self.dtype))
-        return y[self.iperm]
+            return self.lu.solve(x)
+        if x.ndim == 2:
+            # permute column by column into Fortran order, the layout SuperLU takes and
+            # returns (x[perm] is C order: SuperLU would copy it, and the caller again)
+            xp = np.empty(x.shape, dtype=self.dtype, order="F")
+            for j in range(x.shape[1]):
+                xp[:, j] = x[self.perm, j]
+            y = self.lu.solve(xp)
+            for j in range(x.shape[1]):
+                xp[:, j] = y[self.iperm, j]
+            return xp
+        return self.lu.solve(x[self.perm])[self.iperm]
 
 
 def _rayleigh_ritz(H: sps.spmatrix, M: sps.spmatrix, v: np.ndarray
@@ -168,17 +211,52 @@ def _rayleigh_ritz(H: sps.spmatrix, M: sps.spmatrix, v: np.ndarray
     return wr, v @ c
 
 
+def _orthonormal_block(W: np.ndarray, h: np.ndarray, Vb: np.ndarray,
+                       rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """W = QR with Q orthonormal (and orthogonal to the basis Vb, as W already is).
+
+    Cholesky QR twice (two n×b Gram matrices: BLAS-3, a few times cheaper than Householder
+    for n ≫ b) while W is well conditioned (κ ≲ 10⁶, where CholQR2 is accurate to rounding)
+    and not null against the projection h that produced it; otherwise Householder QR, with
+    fresh random directions orthogonal to the basis in place of the (near) null columns: an
+    invariant subspace was found.
+    """
+    try:
+        b = W.shape[1]
+        R1 = np.linalg.cholesky(W.conj().T @ W).conj().T
+        dR = np.abs(np.diag(R1))
+        if dR.min() > max(1e-6 * dR.max(), 1e-12 * max(1.0, np.abs(h).max())):
+            Q = W @ sla.solve_triangular(R1, np.eye(b), check_finite=False)   # W R1⁻¹
+            R2 = np.linalg.cholesky(Q.conj().T @ Q).conj().T
+            Q = Q @ sla.solve_triangular(R2, np.eye(b), check_finite=False)
+            return Q, R2 @ R1
+    except np.linalg.LinAlgError:
+        pass
+    Q, R = np.linalg.qr(W)
+    small = np.abs(np.diag(R)) <= 1e-12 * max(1.0, np.abs(h).max())
+    if small.any():
+        Z = rng.standard_normal((W.shape[0], int(small.sum()))).astype(W.dtype)
+        for _pass in range(2):
+            Z -= Vb @ (Z.conj().T @ Vb).conj().T
+            Z -= Q[:, ~small] @ (Z.conj().T @ Q[:, ~small]).conj().T
+        Q[:, small] = np.linalg.qr(Z)[0]
+        R[small, :] = 0.0
+    return Q, R
+
+
 def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8,
                   tol: float = 1e-10, max_restarts: int = 100, seed: int = 20261212,
                   info: dict | None = None, basis_factor: float = 2.0
                   ) -> tuple[np.ndarray, np.ndarray]:
     """The nev largest eigenpairs θ of the Hermitian T = D A⁻¹ D (D = M^{1/2} diagonal).
 
-    Thick-restart block Lanczos (Krylov–Schur form) with two-pass classical Gram–Schmidt
-    against the whole basis: a basis of up to m ≈ 2·nev vectors is grown ``block`` vectors at
-    a time; after Rayleigh–Ritz on the projected matrix its nev + block best Ritz vectors
-    and the residual block are kept. Converged when every wanted Ritz pair has
-    ‖T y − θ y‖ ≤ tol·θ_max. Returns (θ descending, the vectors x = D⁻¹y of Hψ = λMψ with
+    Thick-restart block Lanczos (Krylov–Schur form) with full re-orthogonalisation (the
+    recurrence's own blocks, then one classical Gram–Schmidt pass over the whole basis, a
+    second where the DGKS criterion asks): a basis of up to m ≈ 2·nev vectors is grown
+    ``block`` vectors at a time; after Rayleigh–Ritz on the projected matrix its nev + block
+    best Ritz vectors and the residual block are kept. Converged when every wanted Ritz pair has
+    ‖T y − θ y‖ ≤ tol·θ (tested after every block once the basis holds nev + 2 blocks, so
+    the iteration stops mid-cycle). Returns (θ descending, the vectors x = D⁻¹y of Hψ = λMψ with
     λ = σ + 1/θ), x M-orthonormal.
     """
     n = op.shape[0]
@@ -195,51 +273,65 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
     X = rng.standard_normal((n, b))
     if dtype.kind == "c":
         X = X + 1j * rng.standard_normal((n, b))
+    # BLAS directly: Vᴴ W without a conjugated copy of the basis, in-place updates of W
+    gemm = sla.blas.get_blas_funcs("gemm", dtype=dtype)
+    adj = 2 if dtype.kind == "c" else 1        # op(V) = Vᴴ (Vᵀ when real)
     V = np.empty((n, m + b), dtype=dtype, order="F")
     V[:, :b] = np.linalg.qr(X)[0]
     T = np.zeros((m + b, m), dtype=dtype)
     cols = b                                   # basis vectors so far; the last block is open
+    arrow = 0                                  # kept Ritz vectors after a restart
     info = {} if info is None else info
     info.update(block=b, basis=m, solves=0, restarts=0)
     history: list[float] = []
+
+    def ritz(c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Ritz values (descending: the lowest λ first), vectors and residual norms of the
+        basis V[:, :c], whose residual block V[:, c:c + b] couples through T[c:c + b]."""
+        Tm = T[:c, :c]
+        theta, S = np.linalg.eigh(0.5 * (Tm + Tm.conj().T))
+        theta, S = theta[::-1], S[:, ::-1]
+        return theta, S, np.linalg.norm(T[c:c + b, c - b:c] @ S[c - b:c, :nev], axis=0)
+
     for restart in range(max_restarts + 1):
         info["restarts"] = restart
         while cols <= m:
-            W = d[:, None] * op.solve(d[:, None] * V[:, cols - b:cols])
+            W = d[:, None] * op.solve(d[:, None] * V[:, cols - b:cols])   # Fortran order
             info["solves"] += b
+            # pass 1: the recurrence couples the new block only to the last two blocks (to
+            # every kept Ritz vector right after a restart), so project those out first;
+            # pass 2 over the whole basis restores orthogonality to rounding (it removes
+            # what pass 1 left, which is small, so one pass suffices unless it cancels
+            # much: the DGKS criterion, η = 1/√2, then asks for one more)
+            lo = 0 if cols - b == arrow else cols - 2 * b
+            h = np.zeros((cols, b), dtype=dtype, order="F")
+            h[lo:] = gemm(1.0, V[:, lo:cols], W, trans_a=adj)
+            W = gemm(-1.0, V[:, lo:cols], h[lo:], beta=1.0, c=W, overwrite_c=True)
             Vb = V[:, :cols]
-            # (Wᴴ V)ᴴ conjugates the thin block, not a copy of the whole basis
-            before = np.linalg.norm(W, axis=0)
-            h = (W.conj().T @ Vb).conj().T
-            W -= Vb @ h
-            # a second pass only where the first cancelled much of the block (the DGKS
-            # criterion, η = 1/√2): that is where rounding leaves W off orthogonal
-            if np.any(np.linalg.norm(W, axis=0) < 0.7071 * before):
-                h2 = (W.conj().T @ Vb).conj().T
-                W -= Vb @ h2
+            for _pass in range(2):
+                before = np.linalg.norm(W, axis=0)
+                h2 = gemm(1.0, Vb, W, trans_a=adj)
+                W = gemm(-1.0, Vb, h2, beta=1.0, c=W, overwrite_c=True)
                 h += h2
-                info["second_passes"] = info.get("second_passes", 0) + 1
-            Q, R = np.linalg.qr(W)
-            # a (near) rank-deficient block: an invariant subspace was found; continue
-            # with fresh random directions orthogonal to the basis
-            small = np.abs(np.diag(R)) <= 1e-12 * max(1.0, np.abs(h).max())
-            if small.any():
-                Z = rng.standard_normal((n, int(small.sum()))).astype(dtype)
-                for _pass in range(2):
-                    Z -= Vb @ (Z.conj().T @ Vb).conj().T
-                    Z -= Q[:, ~small] @ (Z.conj().T @ Q[:, ~small]).conj().T
-                Q[:, small] = np.linalg.qr(Z)[0]
-                R[small, :] = 0.0
+                if np.all(np.linalg.norm(W, axis=0) >= 0.7071 * before):
+                    break
+                info["extra_passes"] = info.get("extra_passes", 0) + 1
+            Q, R = _orthonormal_block(W, h, Vb, rng)
             T[:cols, cols - b:cols] = h
             T[cols:cols + b, cols - b:cols] = R
             V[:, cols:cols + b] = Q
             cols += b
+            # converged before the basis is full? (an eigh of T, ~1 % of a block step,
+            # saves up to a cycle of solves)
+            if nev + 2 * b <= cols - b < m:
+                theta, S, resid = ritz(cols - b)
+                if np.all(resid <= tol * theta[:nev]):
+                    info["early_exit"] = cols - b
+                    x = V[:, :cols - b] @ S[:, :nev]
+                    x /= d[:, None]
+                    return theta[:nev], x
         cols -= b                              # basis V[:, :cols]; residual block after it
-        Tm = T[:cols, :cols]
-        theta, S = np.linalg.eigh(0.5 * (Tm + Tm.conj().T))
-        theta, S = theta[::-1], S[:, ::-1]     # descending: the lowest λ first
-        resid = np.linalg.norm(T[cols:cols + b, cols - b:cols] @ S[cols - b:cols, :nev],
-                               axis=0)
+        theta, S, resid = ritz(cols)
         # relative to ‖T‖ = θ_max, as the rounding floor of the restarts is (a residual
         # relative to each θ_i stalls near 1e-8 for the smallest θ on fine grids)
         worst = float(np.max(resid)) / theta[0]
@@ -251,18 +343,22 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
         # to the ARPACK fallback (15 s of the 20 s grid-128 solve)
         stalled = (len(history) > 16 and worst <= STALL_TOL
                    and min(history[-8:]) > 0.5 * min(history[-16:-8]))
-        if np.all(resid <= tol * theta[0]) or stalled:
+        if np.all(resid <= tol * theta[:nev]) or stalled:
             if stalled:
                 info["stalled_at"] = worst
-            x = (V[:, :cols] @ S[:, :nev]) / d[:, None]
+            x = V[:, :cols] @ S[:, :nev]
+            x /= d[:, None]
             return theta[:nev], x
         # thick restart: Ritz vectors, then the residual block; T in arrow form. The kept
         # set must not cut a cluster of close Ritz values (convergence stalls there)
         p = nev + b
         while p < cols - 3 * b and theta[p - 1] - theta[p] < 1e-3 * abs(theta[p - 1]):
             p += 1
-        Y = V[:, :cols] @ S[:, :p]
-        V[:, :p] = Y
+        # V[:, :p] ← V[:, :cols] S[:, :p] in place, by row panels: no n × p temporary (on
+        # this machine's VMs memory first touched costs ~3 ms/MB, ~0.15 s per restart here)
+        Sp = np.ascontiguousarray(S[:, :p])
+        for i in range(0, n, 4096):
+            V[i:i + 4096, :p] = V[i:i + 4096, :cols] @ Sp
         V[:, p:p + b] = V[:, cols:cols + b]
         coupling = T[cols:cols + b, cols - b:cols] @ S[cols - b:cols, :p]
         T[:] = 0.0
@@ -270,6 +366,7 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
         T[p:p + b, :p] = coupling
         T[:p, p:p + b] = coupling.conj().T
         cols = p + b
+        arrow = p
     raise NotConverged(f"block Lanczos did not converge in {max_restarts} restarts "
                        f"(largest relative residual {np.max(resid) / theta[0]:.1e})")
 
@@ -283,8 +380,8 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
     ``solver``: auto (dense up to DENSE_LIMIT unknowns, else lanczos), lanczos, arpack,
     dense or slepc (see the module notes). ``coords`` (N, 3) node positions give the
     lanczos path its nested-dissection ordering (else COLAMD). ``tol`` is the relative
-    residual tolerance (0: 1e-8 for lanczos, machine precision for ARPACK). ``info``, if
-    given, receives timings and solver details. The shift σ (default
+    residual tolerance (0: 1e-9·θ per Ritz pair for lanczos, machine precision for
+    ARPACK). ``info``, if given, receives timings and solver details. The shift σ (default
     :func:`default_shift`) must lie below the spectrum.
     """
     n = H.shape[0]
@@ -331,14 +428,14 @@ def _shift_invert_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigm
     use_nd = solver == "lanczos" and coords is not None and sigma < 0
     op = ShiftInvert(H, M, sigma, coords if use_nd else None)
     t1 = time.perf_counter()
-    info.update(factor_s=t1 - t0, fill=op.fill, ordering="nested dissection" if use_nd
-                else "COLAMD", sigma=sigma)
+    info.update(factor_s=t1 - t0, fill=op.fill, ordering=op.ordering, sigma=sigma)
     v = None
     if solver == "lanczos" and diagonal:
-        # residual 1e-10·θ_max: eigenvalue errors ≲ r²/gap, measured ≤ 1e-14 relative against
-        # ARPACK at machine precision (s = 0, 1/2, 1, 2 on icospheres and grids)
+        # residual 1e-9·θ for every pair: eigenvalue errors ≲ r²/gap, measured ≤ 2e-12
+        # relative against tol = 1e-10 (s = 0, 1 on the 40,962-vertex icosphere; 1e-10 costs
+        # 5 % more solves) and ≤ 1e-13 against ARPACK at machine precision in the tests
         try:
-            _, v = block_lanczos(op, M.diagonal().real, nev, tol=tol or 1e-10, info=info)
+            _, v = block_lanczos(op, M.diagonal().real, nev, tol=tol or 1e-9, info=info)
         except NotConverged as exc:       # never seen in the tests; ARPACK as a safety net
             info["fallback"] = f"arpack ({exc})"
     if v is None:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 
 from quantum.bundle import assemble
@@ -18,7 +19,14 @@ from quantum.discretisations import check_fits, estimate_memory
 from quantum.discretisations.mesh import geodesic_sphere, icosphere, mesh_bundle
 from quantum.discretisations.meshfiles import read_mesh, write_mesh
 from quantum.exact import sphere_eigenvalues
-from quantum.spectrum import lowest_eigenpairs, nested_dissection
+from quantum.spectrum import (
+    ShiftInvert,
+    block_lanczos,
+    default_shift,
+    fill_reducing_order,
+    lowest_eigenpairs,
+    nested_dissection,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -35,7 +43,7 @@ def test_lanczos_agrees_with_arpack_and_keeps_full_multiplets(ico4, s):
     info = {}
     w_new, v_new = lowest_eigenpairs(H, M, k, solver="lanczos", coords=ico4.xyz, info=info)
     w_old, _ = lowest_eigenpairs(H, M, k, solver="arpack")
-    assert info["ordering"] == "nested dissection" and "fallback" not in info
+    assert info["ordering"] == "METIS nested dissection" and "fallback" not in info
     # both converge to rounding (measured ≤ 2e-14 relative); 1e-10 is the contract
     assert np.max(np.abs(w_new - w_old) / np.abs(w_old).max()) < 1e-10
     # M-orthonormal eigenvectors with small residuals
@@ -62,6 +70,68 @@ def test_nested_dissection_is_a_permutation_and_reduces_fill():
     colamd = spla.splu(A)
     # measured 1.0M against 1.7M entries at 10,242 vertices (4.2M / 7.2M at 40,962)
     assert nd.L.nnz + nd.U.nnz < 0.8 * (colamd.L.nnz + colamd.U.nnz)
+
+
+def test_metis_ordering_beats_the_geometric_one_and_falls_back_without_pymetis(monkeypatch):
+    b = mesh_bundle(icosphere(5))
+    H, M = assemble(b, 1)
+    A = (H - default_shift(H, M) * M).tocsc()
+    p, name = fill_reducing_order(A, b.xyz)
+    assert name == "METIS nested dissection"
+    assert np.array_equal(np.sort(p), np.arange(A.shape[0]))
+
+    def fill(perm):
+        lu = spla.splu(A[perm][:, perm].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
+                       options={"SymmetricMode": True})
+        return lu.L.nnz + lu.U.nnz
+
+    # measured at 10,242 vertices: 0.85M against 1.00M entries (3.56M / 4.18M at 40,962)
+    assert fill(p) < 0.92 * fill(nested_dissection(b.xyz, A))
+    monkeypatch.setitem(sys.modules, "pymetis", None)        # as if it were not installed
+    q, name = fill_reducing_order(A, b.xyz)
+    assert name == "geometric nested dissection" and np.array_equal(q, nested_dissection(b.xyz, A))
+    with pytest.raises(Exception, match="needs pymetis or the node positions"):
+        fill_reducing_order(A)
+
+
+@pytest.mark.parametrize("s", [0, 1])
+def test_block_lanczos_meets_its_residual_test_for_every_pair(ico4, s):
+    """‖Ty − θy‖ ≤ tol·θ for each returned pair, T = D A⁻¹ D, measured on the returned
+    vectors (not the recurrence's estimate); the test runs after every block, so the
+    iteration may stop mid-cycle."""
+    H, M = assemble(ico4, s)
+    H, M = (H.real, M.real) if s == 0 else (H, M)
+    sigma = default_shift(H, M)
+    op = ShiftInvert(H, M, sigma, ico4.xyz)
+    mass = M.diagonal().real
+    info: dict = {}
+    tol = 1e-9
+    theta, x = block_lanczos(op, mass, 40, tol=tol, info=info)
+    d = np.sqrt(mass)[:, None]
+    y = d * x
+    r = np.linalg.norm(d * op.solve(d * y) - y * theta, axis=0)
+    # the recurrence's estimate and the true residual differ by rounding, ~1e-15·θ_max
+    assert np.all(r <= 1.5 * tol * theta + 1e-13 * theta[0])
+    assert np.allclose(x.conj().T @ (mass[:, None] * x), np.eye(40), atol=1e-12)
+    assert info["solves"] % info["block"] == 0
+
+
+def test_block_lanczos_refills_a_block_when_the_krylov_space_closes():
+    """Three 8-fold levels and one 376-fold one: the Krylov space of an 8-vector block closes
+    after 32 directions, before the 20 lowest pairs pass the convergence test (which needs
+    nev + 2 blocks), so the next block is null and must be refilled (Householder QR with
+    fresh random directions orthogonal to the basis) instead of normalising rounding noise."""
+    lam = np.concatenate([np.repeat([1.0, 2.0, 3.0], 8), np.full(376, 1000.0)])
+    n = len(lam)
+    op = ShiftInvert(sps.diags(lam).tocsc(), sps.identity(n, format="csc"), 0.5)
+    calls = []
+    qr = np.linalg.qr
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(np.linalg, "qr", lambda *a, **k: calls.append(1) or qr(*a, **k))
+        theta, x = block_lanczos(op, np.ones(n), 20)
+    assert len(calls) >= 3          # the start block, the null block, the refill directions
+    assert np.allclose(np.sort(0.5 + 1 / theta), np.repeat([1.0, 2.0, 3.0], [8, 8, 4]))
+    assert np.allclose(x.T @ x, np.eye(20), atol=1e-10)
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 7])

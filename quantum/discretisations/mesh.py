@@ -161,11 +161,12 @@ class TriangleMesh:
             f = int(rep[0])
             raise MeshError(f"face {f} repeats vertex {int(np.bincount(F[f]).argmax())}")
         srt = np.sort(self.faces, axis=1)
-        _, first, count = np.unique(srt, axis=0, return_index=True, return_counts=True)
-        if np.any(count > 1):
-            dup = srt[first[np.flatnonzero(count > 1)[0]]]
-            same = np.flatnonzero((srt == dup).all(axis=1))
-            raise MeshError(f"faces {same[0]} and {same[1]} are duplicates (same vertices)")
+        key = _row_keys(srt, self.n_vertices)
+        order = np.argsort(key, kind="stable")
+        same = np.flatnonzero(key[order[1:]] == key[order[:-1]])
+        if same.size:
+            f, g = sorted((int(order[same[0]]), int(order[same[0] + 1])))
+            raise MeshError(f"faces {f} and {g} are duplicates (same vertices)")
         self.twin  # noqa: B018 — non-manifold edges, orientation
         area = self.face_areas
         scale = np.max(area)
@@ -286,8 +287,21 @@ def _fans_per_vertex(mesh: TriangleMesh) -> np.ndarray:
     ok = nxt >= 0
     adj = sps.coo_matrix((np.ones(ok.sum()), (h[ok], nxt[ok])), shape=(len(h), len(h)))
     _, label = connected_components(adj, directed=False)
-    pairs = np.unique(np.stack([tail, label], axis=1), axis=0)
-    return np.bincount(pairs[:, 0], minlength=nv)
+    pairs = np.unique(tail.astype(np.int64) * len(h) + label)     # distinct (vertex, fan)
+    return np.bincount(pairs // len(h), minlength=nv)
+
+
+def _row_keys(rows: np.ndarray, base: int) -> np.ndarray:
+    """One integer per row of small non-negative integers (< base), equal iff the rows are:
+    a 1-D sort instead of numpy's row-wise unique (which sorts a structured view, ~10×
+    slower on a 10⁵-face mesh)."""
+    rows = np.asarray(rows, dtype=np.int64)
+    if base ** rows.shape[1] < 2**63:
+        key = np.zeros(len(rows), dtype=np.int64)
+        for col in rows.T:
+            key = key * base + col
+        return key
+    return np.unique(rows, axis=0, return_inverse=True)[1].ravel()
 
 
 def _vertex_angles(mesh: TriangleMesh) -> tuple[np.ndarray, np.ndarray]:
