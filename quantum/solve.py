@@ -213,8 +213,11 @@ def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: st
         # the latitude-longitude grid's polar cells make M badly conditioned: block Lanczos
         # stalls near a 1e-8 residual there (grid 128, k = 30: 13.7 s) where ARPACK takes 1.9 s
         solver = "arpack"
+    # Weyl's law, N(E) ≈ m·A·E/(2πħ²): the mean level spacing that lets the solver shift
+    # into the spectrum (checked there by the factorisation's inertia)
+    spacing = 2 * math.pi * hbar**2 / (mass * float(np.sum(bundle.mass[free])))
     w, v = lowest_eigenpairs(H, M, k, solver=solver, coords=bundle.xyz[free],
-                             info=solve_info)
+                             level_spacing=spacing, info=solve_info)
     t2 = time.perf_counter()
     for key in ("factor_s", "iterate_s", "rayleigh_ritz_s"):
         if key in solve_info:

@@ -21,6 +21,15 @@ Solver choice (measured on this machine, 2 cores, scipy 1.17; numbers in README,
   complex H too, where scipy's eigsh falls back to ARPACK's non-Hermitian Arnoldi. Where the
   time goes (s = 1, 40,962 vertices, 50 pairs, one core): ~290 solves in blocks of 8, ~45 %;
   Gram–Schmidt against the basis, ~25 %; the rest restarts, Cholesky QR, scaling.
+* Given a Weyl estimate of the level spacing (``level_spacing``; :mod:`quantum.solve` passes
+  2πħ²/(m·area)), the lanczos path first shifts into the spectrum, σ = 0.4 × the estimated
+  nev-th level: the nev levels nearest σ, on both sides, are then better separated from the
+  rest (|θ| ratio 1.5 instead of 1.3 for s = 1 on the sphere): 232–240 instead of 288–296
+  solves at 40,962 vertices. A is then indefinite; SuperLU still factors it without
+  pivoting (stable unless a pivot is tiny: a test solve's backward error must be below
+  1e-12) and the pivots' signs give, by Sylvester's law of inertia, the number of levels
+  below σ. The result stands only if Lanczos found exactly that many below σ — then the
+  nev levels nearest σ are the nev lowest — else the solve is redone below the spectrum.
 * ``arpack``: the previous path (COLAMD SuperLU, scipy eigsh; non-Hermitian Arnoldi for
   complex H), kept as a reference. ``dense``: LAPACK on the full matrices (the automatic
   choice up to DENSE_LIMIT unknowns). ``slepc``: :mod:`quantum.slepc` (PETSc/SLEPc, MPI).
@@ -184,6 +193,17 @@ class ShiftInvert:
         included; ``lu.L``/``lu.U`` would copy both factors just to count them)."""
         return int(self.lu.nnz)
 
+    def negative_pivots(self) -> int | None:
+        """The number of eigenvalues of (H, M) below σ, from the factorisation's inertia.
+
+        Without pivoting A = LU = L D Lᴴ with D = diag U, so by Sylvester's law of inertia
+        (and M > 0) the negative pivots count the λ < σ. None where SuperLU did pivot (COLAMD
+        path, or a zero pivot it had to avoid): the count is then unknown.
+        """
+        if self.perm is None or np.any(self.lu.perm_r != np.arange(self.shape[0])):
+            return None
+        return int(np.count_nonzero(self.lu.U.diagonal().real < 0))
+
     def solve(self, x: np.ndarray) -> np.ndarray:
         """A⁻¹x (call it inside one-BLAS-thread context, as lowest_eigenpairs does)."""
         x = np.asarray(x, dtype=self.dtype)
@@ -248,16 +268,17 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
                   tol: float = 1e-10, max_restarts: int = 100, seed: int = 20261212,
                   info: dict | None = None, basis_factor: float = 2.0
                   ) -> tuple[np.ndarray, np.ndarray]:
-    """The nev largest eigenpairs θ of the Hermitian T = D A⁻¹ D (D = M^{1/2} diagonal).
+    """The nev eigenpairs of largest |θ| of the Hermitian T = D A⁻¹ D (D = M^{1/2} diagonal):
+    the λ nearest σ, all of them above σ when σ lies below the spectrum.
 
     Thick-restart block Lanczos (Krylov–Schur form) with full re-orthogonalisation (the
     recurrence's own blocks, then one classical Gram–Schmidt pass over the whole basis, a
     second where the DGKS criterion asks): a basis of up to m ≈ 2·nev vectors is grown
     ``block`` vectors at a time; after Rayleigh–Ritz on the projected matrix its nev + block
     best Ritz vectors and the residual block are kept. Converged when every wanted Ritz pair has
-    ‖T y − θ y‖ ≤ tol·θ (tested after every block once the basis holds nev + 2 blocks, so
-    the iteration stops mid-cycle). Returns (θ descending, the vectors x = D⁻¹y of Hψ = λMψ with
-    λ = σ + 1/θ), x M-orthonormal.
+    ‖T y − θ y‖ ≤ tol·|θ| (tested after every block once the basis holds nev + 2 blocks, so
+    the iteration stops mid-cycle). Returns (θ by descending |θ|, the vectors x = D⁻¹y of
+    Hψ = λMψ with λ = σ + 1/θ), x M-orthonormal.
     """
     n = op.shape[0]
     d = np.sqrt(np.asarray(mass, dtype=float))
@@ -286,11 +307,13 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
     history: list[float] = []
 
     def ritz(c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Ritz values (descending: the lowest λ first), vectors and residual norms of the
-        basis V[:, :c], whose residual block V[:, c:c + b] couples through T[c:c + b]."""
+        """Ritz values (descending |θ|: the λ nearest σ first), vectors and residual norms
+        of the basis V[:, :c], whose residual block V[:, c:c + b] couples through
+        T[c:c + b]."""
         Tm = T[:c, :c]
         theta, S = np.linalg.eigh(0.5 * (Tm + Tm.conj().T))
-        theta, S = theta[::-1], S[:, ::-1]
+        order = np.argsort(-np.abs(theta), kind="stable")
+        theta, S = theta[order], S[:, order]
         return theta, S, np.linalg.norm(T[c:c + b, c - b:c] @ S[c - b:c, :nev], axis=0)
 
     for restart in range(max_restarts + 1):
@@ -325,7 +348,7 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
             # saves up to a cycle of solves)
             if nev + 2 * b <= cols - b < m:
                 theta, S, resid = ritz(cols - b)
-                if np.all(resid <= tol * theta[:nev]):
+                if np.all(resid <= tol * np.abs(theta[:nev])):
                     info["early_exit"] = cols - b
                     x = V[:, :cols - b] @ S[:, :nev]
                     x /= d[:, None]
@@ -334,7 +357,7 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
         theta, S, resid = ritz(cols)
         # relative to ‖T‖ = θ_max, as the rounding floor of the restarts is (a residual
         # relative to each θ_i stalls near 1e-8 for the smallest θ on fine grids)
-        worst = float(np.max(resid)) / theta[0]
+        worst = float(np.max(resid)) / abs(theta[0])
         history.append(worst)
         # a stall at the rounding floor (seen at 1.6e-9 on the latitude-longitude grid,
         # whose polar cells make M badly conditioned) is accepted below STALL_TOL once 8
@@ -343,7 +366,7 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
         # to the ARPACK fallback (15 s of the 20 s grid-128 solve)
         stalled = (len(history) > 16 and worst <= STALL_TOL
                    and min(history[-8:]) > 0.5 * min(history[-16:-8]))
-        if np.all(resid <= tol * theta[:nev]) or stalled:
+        if np.all(resid <= tol * np.abs(theta[:nev])) or stalled:
             if stalled:
                 info["stalled_at"] = worst
             x = V[:, :cols] @ S[:, :nev]
@@ -352,7 +375,7 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
         # thick restart: Ritz vectors, then the residual block; T in arrow form. The kept
         # set must not cut a cluster of close Ritz values (convergence stalls there)
         p = nev + b
-        while p < cols - 3 * b and theta[p - 1] - theta[p] < 1e-3 * abs(theta[p - 1]):
+        while p < cols - 3 * b and abs(theta[p - 1]) - abs(theta[p]) < 1e-3 * abs(theta[p - 1]):
             p += 1
         # V[:, :p] ← V[:, :cols] S[:, :p] in place, by row panels: no n × p temporary (on
         # this machine's VMs memory first touched costs ~3 ms/MB, ~0.15 s per restart here)
@@ -368,12 +391,13 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
         cols = p + b
         arrow = p
     raise NotConverged(f"block Lanczos did not converge in {max_restarts} restarts "
-                       f"(largest relative residual {np.max(resid) / theta[0]:.1e})")
+                       f"(largest relative residual {np.max(resid) / abs(theta[0]):.1e})")
 
 
 def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
                       sigma: float | None = None, tol: float = 0.0,
                       solver: str = "auto", coords: np.ndarray | None = None,
+                      level_spacing: float | None = None,
                       info: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The k lowest eigenvalues (sorted, real) and M-orthonormal eigenvectors (columns).
 
@@ -383,6 +407,15 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
     residual tolerance (0: 1e-9·θ per Ritz pair for lanczos, machine precision for
     ARPACK). ``info``, if given, receives timings and solver details. The shift σ (default
     :func:`default_shift`) must lie below the spectrum.
+
+    ``level_spacing``: an estimate ΔE of the mean spacing of the low levels (Weyl's law on a
+    surface of area A: ΔE = 2πħ²/(mA)). With it and no ``sigma`` the lanczos path first
+    shifts *into* the spectrum, σ = 0.4·ΔE·nev, where the wanted levels (now on both sides
+    of σ) are better separated from the unwanted (s = 1, 40,962-vertex icosphere: 240
+    instead of 288 solves). The result is accepted only if the factorisation's inertia
+    (:meth:`ShiftInvert.negative_pivots`) counts exactly the levels found below σ — then
+    they are the lowest — and a test solve is backward stable; otherwise the solve is
+    redone from σ below the spectrum (``info["interior"]`` says which).
     """
     n = H.shape[0]
     if not 1 <= k <= n:
@@ -414,7 +447,71 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
         w, v = eigensolve(H, M, k, sigma)
         return w, v
     with _one_blas_thread():
+        if (level_spacing is not None and solver == "lanczos" and coords is not None
+                and sigma < 0 and level_spacing > 0):
+            found = _interior_solve(H, M, k, nev, 0.4 * level_spacing * nev, tol, coords,
+                                    info)
+            if found is not None:
+                return found
         return _shift_invert_solve(H, M, k, nev, sigma, tol, solver, coords, info)
+
+
+def _interior_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigma: float,
+                    tol: float, coords: np.ndarray, info: dict
+                    ) -> tuple[np.ndarray, np.ndarray] | None:
+    """Block Lanczos about σ inside the spectrum; None (with the reason in info) unless the
+    nev levels nearest σ are provably the lowest (module notes; lowest_eigenpairs)."""
+    import time
+
+    n = H.shape[0]
+    t0 = time.perf_counter()
+    record: dict = {"sigma": sigma}
+    info["interior"] = record
+    if not (M.nnz <= n and bool(np.all(M.diagonal().real > 0))):
+        record["accepted"], record["reason"] = False, "M is not diagonal"
+        return None
+    op = ShiftInvert(H, M, sigma, coords)
+    below = op.negative_pivots()
+    t1 = time.perf_counter()
+    if below is None or below >= nev:
+        record["accepted"] = False
+        record["reason"] = ("SuperLU pivoted" if below is None else
+                            f"{below} levels below σ: σ above the wanted ones")
+        record["attempt_s"] = t1 - t0
+        return None
+    # a solve's backward error: no pivoting on an indefinite A is safe unless a pivot is
+    # tiny, which this shows (measured ~1e-16 on the icospheres)
+    rng = np.random.default_rng(7)
+    rhs = rng.standard_normal(n) + (1j * rng.standard_normal(n) if op.dtype.kind == "c" else 0)
+    x = op.solve(rhs)
+    A = (H - sigma * M).tocsr()
+    scale = float(abs(A).sum(axis=1).max())
+    berr = float(np.linalg.norm(A @ x - rhs) / (scale * np.linalg.norm(x) + np.linalg.norm(rhs)))
+    record["backward_error"] = berr
+    if not berr < 1e-12:
+        record["accepted"], record["reason"] = False, f"backward error {berr:.1e}"
+        record["attempt_s"] = time.perf_counter() - t0
+        return None
+    lanczos: dict = {}
+    try:
+        theta, v = block_lanczos(op, M.diagonal().real, nev, tol=tol or 1e-9, info=lanczos)
+    except NotConverged as exc:
+        record["accepted"], record["reason"] = False, str(exc)
+        record["attempt_s"] = time.perf_counter() - t0
+        return None
+    t2 = time.perf_counter()
+    found_below = int(np.count_nonzero(theta < 0))
+    record.update(levels_below=below, found_below=found_below)
+    if found_below != below:
+        record["accepted"] = False
+        record["reason"] = f"found {found_below} of the {below} levels below σ"
+        record["attempt_s"] = t2 - t0
+        return None
+    record["accepted"] = True
+    wr, vr = _rayleigh_ritz(H, M, v)
+    info.update(lanczos, factor_s=t1 - t0, fill=op.fill, ordering=op.ordering, sigma=sigma,
+                iterate_s=t2 - t1, rayleigh_ritz_s=time.perf_counter() - t2)
+    return wr[:k], vr[:, :k]
 
 
 def _shift_invert_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigma: float,

@@ -72,6 +72,56 @@ def test_nested_dissection_is_a_permutation_and_reduces_fill():
     assert nd.L.nnz + nd.U.nnz < 0.8 * (colamd.L.nnz + colamd.U.nnz)
 
 
+@pytest.mark.parametrize("s", [0, 1])
+def test_negative_pivots_count_the_levels_below_the_shift(ico4, s):
+    """Sylvester: without pivoting, the negative pivots of H − σM are the levels below σ."""
+    H, M = assemble(ico4, s)
+    w = np.linalg.eigvalsh(np.linalg.solve(np.sqrt(M.toarray()), np.linalg.solve(
+        np.sqrt(M.toarray()), H.toarray()).T).T)        # M diagonal: M^{-1/2} H M^{-1/2}
+    for sigma in (-0.01, 3.3, 12.7):
+        op = ShiftInvert(H, M, sigma, ico4.xyz)
+        assert op.negative_pivots() == np.count_nonzero(w < sigma)
+    assert ShiftInvert(H, M, 3.3).negative_pivots() is None      # COLAMD pivots: unknown
+
+
+# Weyl's law on the unit sphere (ħ = m = 1): mean level spacing 2π/(4π) = 0.5
+WEYL = 0.5
+
+
+@pytest.mark.parametrize("s", [0, 1, "1/2"])
+def test_interior_shift_is_verified_and_agrees_with_arpack(ico4, s):
+    H, M = assemble(ico4, Fraction(s))
+    k = 40
+    info: dict = {}
+    w, v = lowest_eigenpairs(H, M, k, solver="lanczos", coords=ico4.xyz,
+                             level_spacing=WEYL, info=info)
+    rec = info["interior"]
+    assert rec["accepted"] and 0 < rec["levels_below"] == rec["found_below"] < k
+    assert rec["backward_error"] < 1e-13
+    w_ref, _ = lowest_eigenpairs(H, M, k, solver="arpack")
+    assert np.max(np.abs(w - w_ref)) < 1e-10 * np.abs(w_ref).max()
+    r = np.linalg.norm(H @ v - (M @ v) * w, axis=0)
+    assert r.max() < 1e-7 * w.max()
+    assert np.allclose(v.conj().T @ (M @ v), np.eye(k), atol=1e-10)
+
+
+@pytest.mark.parametrize("spacing, reason", [
+    (10 * WEYL, "σ above the wanted ones"),     # σ ≈ 200: every wanted level below it
+    (2.2 * WEYL, "found 33 of the 48 levels"),   # σ ≈ 22, inside, nearer the top: the levels
+])                                              # nearest σ miss the lowest ones
+def test_interior_shift_falls_back_when_it_cannot_prove_the_lowest(ico4, spacing, reason):
+    H, M = assemble(ico4, 1)
+    k = 40
+    info: dict = {}
+    w, _ = lowest_eigenpairs(H, M, k, solver="lanczos", coords=ico4.xyz,
+                             level_spacing=spacing, info=info)
+    rec = info["interior"]
+    assert not rec["accepted"] and reason in rec["reason"]
+    assert info["sigma"] < 0                    # redone below the spectrum
+    w_ref, _ = lowest_eigenpairs(H, M, k, solver="arpack")
+    assert np.max(np.abs(w - w_ref)) < 1e-10 * np.abs(w_ref).max()
+
+
 def test_metis_ordering_beats_the_geometric_one_and_falls_back_without_pymetis(monkeypatch):
     b = mesh_bundle(icosphere(5))
     H, M = assemble(b, 1)
