@@ -88,6 +88,7 @@ def test_movie(capsys, tmp_path):
     (("--plot", "nodir/x.png"), "does not exist"),
     (("--width", "-1"), "width"),
     (("--spin", "0.3"), "spin"),
+    (("--spin-structure", "xy"), "invalid choice"),    # the shared argparse definition
 ])
 def test_bad_input_is_one_line(capsys, tmp_path, extra, message):
     out = tmp_path / "never.npz"

@@ -76,6 +76,18 @@ def add_spin_structure_argument(parser: argparse.ArgumentParser) -> None:
                         "half-integer spin only")
 
 
+def add_units_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--hbar`` and ``--mass`` (both default 1: the conventions' natural units)."""
+    parser.add_argument("--hbar", type=positive_float, default=1.0, help="ħ (default 1)")
+    parser.add_argument("--mass", type=positive_float, default=1.0, help="m (default 1)")
+
+
+def check_mesh_or_surface(args: argparse.Namespace) -> None:
+    """Refuse ``--mesh`` together with ``--surface``/``--param`` (one geometry per run)."""
+    if args.mesh is not None and (args.surface != "sphere" or args.param):
+        raise UsageError("give either --mesh or --surface/--param, not both")
+
+
 def check_output(path: Path | None, suffixes: Sequence[str], flag: str) -> None:
     """Refuse an output path before any work is done."""
     if path is None:

@@ -25,7 +25,9 @@ from pathlib import Path
 from .common import (
     PLOT_FORMATS,
     UsageError,
+    add_spin_structure_argument,
     add_surface_arguments,
+    add_units_arguments,
     atomic_write,
     check_output,
     positive_float,
@@ -81,10 +83,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--ensemble", type=_count(0), default=512,
                    help="classical Wigner-ensemble members (default 512; 0: none)")
     p.add_argument("--seed", type=_count(0), default=0, help="ensemble seed (default 0)")
-    p.add_argument("--spin-structure", default="pp",
-                   help="torus-like surfaces, half-integer s (default pp)")
-    p.add_argument("--hbar", type=positive_float, default=1.0, help="ħ (default 1)")
-    p.add_argument("--mass", type=positive_float, default=1.0, help="m (default 1)")
+    add_spin_structure_argument(p)
+    add_units_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--out", type=Path, help="write t, quantum_xyz, classical_xyz, distance, "
                    "spread, ... (.npz)")
@@ -133,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
                   args.width, args.t_end, samples=args.samples, method=method,
                   propagator=args.propagator, resolution=args.resolution,
                   ensemble=args.ensemble, seed=args.seed, hbar=args.hbar, mass=args.mass,
-                  spin_structure=args.spin_structure, snapshots=snapshots, quiet=args.quiet)
+                  spin_structure=args.spin_structure or "pp", snapshots=snapshots, quiet=args.quiet)
     elapsed = time.perf_counter() - t0
     if args.out is not None:
         save_npz(args.out, cmp.arrays())

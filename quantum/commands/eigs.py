@@ -18,12 +18,12 @@ from pathlib import Path
 
 from .common import (
     PLOT_FORMATS,
-    UsageError,
     add_spin_structure_argument,
     add_surface_arguments,
+    add_units_arguments,
     atomic_write,
+    check_mesh_or_surface,
     check_output,
-    positive_float,
     progress,
     save_npz,
 )
@@ -45,8 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "block (default automatic)")
     add_spin_structure_argument(p)
     p.add_argument("--k", type=int, default=20, help="number of eigenpairs (default 20)")
-    p.add_argument("--hbar", type=positive_float, default=1.0, help="ħ (default 1)")
-    p.add_argument("--mass", type=positive_float, default=1.0, help="m (default 1)")
+    add_units_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--out", type=Path, help="write eigenvalues, eigenvectors, xyz (.npz)")
     p.add_argument("--plot", type=Path, help="write a figure (.png, .pdf, .svg)")
@@ -70,8 +69,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_output(args.out, (".npz",), "--out")
     check_output(args.plot, PLOT_FORMATS, "--plot")
-    if args.mesh is not None and (args.surface != "sphere" or args.param):
-        raise UsageError("give either --mesh or --surface/--param, not both")
+    check_mesh_or_surface(args)
     label = args.mesh.name if args.mesh is not None else args.surface
     if args.extrapolate is not None:
         from .extrapolate import run_extrapolation

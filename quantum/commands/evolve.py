@@ -27,9 +27,10 @@ from .common import (
     UsageError,
     add_spin_structure_argument,
     add_surface_arguments,
+    add_units_arguments,
     atomic_write,
+    check_mesh_or_surface,
     check_output,
-    positive_float,
     real_number,
     save_npz,
 )
@@ -73,8 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "runs on fine meshes), exact (surfaces of revolution: azimuthal-block "
                    "eigenbasis)")
     add_spin_structure_argument(p)
-    p.add_argument("--hbar", type=positive_float, default=1.0, help="ħ (default 1)")
-    p.add_argument("--mass", type=positive_float, default=1.0, help="m (default 1)")
+    add_units_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
     p.add_argument("--out", type=Path, help="write t, centroid_xyz, norm, energy, snapshots "
                    "(.npz)")
@@ -94,9 +94,8 @@ def _check_args(args: argparse.Namespace) -> None:
             shutil.which("ffmpeg") is None:
         raise UsageError(f"--movie {args.movie}: MP4 needs ffmpeg, which is not installed "
                          "here; write a .gif instead")
+    check_mesh_or_surface(args)
     if args.mesh is not None:
-        if args.surface != "sphere" or args.param:
-            raise UsageError("give either --mesh or --surface/--param, not both")
         if not args.mesh.is_file():
             raise UsageError(f"--mesh {args.mesh}: no such file")
         if len(args.at) != 3:
