@@ -55,7 +55,7 @@ from .papapetrou import PapapetrouSystem, papapetrou_system
 
 __all__ = ["Trajectory", "TrajectoryError", "Chart", "Atlas", "atlas", "integrate", "system_for",
            "initial_velocity", "check_start", "measure_period", "canonical_momenta",
-           "plot_trajectory", "FORMS", "METHODS"]
+           "plot_trajectory", "sphere_map", "frame_quality", "FORMS", "METHODS"]
 
 FORMS = ("hamilton", "papapetrou")
 METHODS = ("dop853", "gauss")
@@ -124,7 +124,7 @@ class Chart:
         return _spherical_angles(np.linalg.solve(self.sphere_map, X))
 
 
-def _sphere_map(manifold: Manifold) -> np.ndarray | None:
+def sphere_map(manifold: Manifold) -> np.ndarray | None:
     """A with X(θ, φ) = A n̂(θ, φ) if the chart is the spherical-angle chart of an ellipsoid.
 
     Checked numerically at scattered points (a least-squares fit must be exact to rounding),
@@ -162,7 +162,7 @@ class Atlas:
 
     def __init__(self, manifold: Manifold) -> None:
         self.manifold = manifold
-        A = _sphere_map(manifold)
+        A = sphere_map(manifold)
         self._A = A
         self._charts: list[Chart | None] = [Chart(manifold, sphere_map=A)]
         if A is not None:
@@ -211,7 +211,7 @@ class Atlas:
             for end in (lo, hi):
                 u = list(mid)
                 u[i] = end + (1e-6 if end == lo else -1e-6) * (hi - lo)
-                if _frame_quality(M, np.array(u)) < 1e-3:
+                if frame_quality(M, np.array(u)) < 1e-3:
                     out.append((i, end))
         return out
 
@@ -221,7 +221,7 @@ class Atlas:
         return int(np.argmax(qs))
 
 
-def _frame_quality(manifold: Manifold, u: np.ndarray) -> float:
+def frame_quality(manifold: Manifold, u: np.ndarray) -> float:
     """σ_min/σ_max of the coframe e^a_i: 0 where the chart degenerates (a pole)."""
     with np.errstate(all="ignore"):
         sv = np.linalg.svd(np.asarray(manifold.coframe_at(*u), dtype=float), compute_uv=False)
@@ -482,7 +482,7 @@ def check_start(manifold: Manifold, coords: Sequence[float]) -> np.ndarray:
             if not per and not lo < x < hi:
                 raise TrajectoryError(f"the start {name} = {x:g} is outside the chart's "
                                       f"domain ({lo:g}, {hi:g})")
-    if _frame_quality(manifold, u) < SINGULAR_QUALITY:
+    if frame_quality(manifold, u) < SINGULAR_QUALITY:
         raise TrajectoryError(f"the start {tuple(float(x) for x in u)} is at (or too close to) "
                               "a singular point of the chart")
     return u
@@ -600,7 +600,7 @@ def _margin(at: Atlas, chart: Chart, y: np.ndarray, n: int) -> float | None:
     if len(at) > 1:
         m = min(m, chart.quality(u) - SWITCH_QUALITY)
     elif at.singular_boundary:
-        m = min(m, _frame_quality(M, u) - SINGULAR_QUALITY)
+        m = min(m, frame_quality(M, u) - SINGULAR_QUALITY)
     return None if m == math.inf else m
 
 

@@ -26,7 +26,6 @@ stored).
 from __future__ import annotations
 
 import math
-import sys
 from collections.abc import Callable
 from fractions import Fraction
 
@@ -36,6 +35,8 @@ import scipy.sparse.linalg as spla
 from scipy.special import jv
 
 from classical.errors import CurvedspinError
+
+from .progress import progress
 
 __all__ = ["EvolutionError", "CrankNicolson", "Chebyshev", "Krylov", "EigenDecomposition",
            "AxisymExact", "cn_energy",
@@ -60,13 +61,6 @@ def check_times(t_end: float, dt: float | None = None, samples: int = 2) -> np.n
     if isinstance(samples, bool) or int(samples) != samples or samples < 2:
         raise EvolutionError(f"samples must be an integer ≥ 2 (0 and t-end), got {samples}")
     return np.linspace(0.0, t_end, int(samples))
-
-
-def _progress(total: int, quiet: bool, desc: str):
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, disable=quiet or not sys.stderr.isatty(),
-                leave=False, file=sys.stderr)
 
 
 def cn_energy(E: np.ndarray, dt: float, hbar: float = 1.0) -> np.ndarray:
@@ -117,7 +111,7 @@ class CrankNicolson:
             quiet: bool = True) -> np.ndarray:
         """Step from times[0] through each sample time, recording at each."""
         counts = np.rint((np.asarray(times) - times[0]) / self.dt).astype(int)
-        with _progress(int(counts[-1]), quiet, "Crank–Nicolson") as bar:
+        with progress(int(counts[-1]), quiet, "Crank–Nicolson") as bar:
             record(float(times[0]), psi)
             done = 0
             for t, c in zip(times[1:], counts[1:], strict=True):
@@ -191,7 +185,7 @@ class Chebyshev:
 
     def run(self, psi: np.ndarray, times: np.ndarray, record: Callable[[float, np.ndarray], None],
             quiet: bool = True) -> np.ndarray:
-        with _progress(len(times) - 1, quiet, "Chebyshev") as bar:
+        with progress(len(times) - 1, quiet, "Chebyshev") as bar:
             record(float(times[0]), psi)
             for a, b in zip(times[:-1], times[1:], strict=True):
                 psi = self.propagate(psi, b - a)
@@ -326,7 +320,7 @@ class Krylov:
 
     def run(self, psi: np.ndarray, times: np.ndarray, record: Callable[[float, np.ndarray], None],
             quiet: bool = True) -> np.ndarray:
-        with _progress(len(times), quiet, "Krylov") as bar:
+        with progress(len(times), quiet, "Krylov") as bar:
             for t in times:
                 out = self.propagate(psi, float(t - times[0]))
                 record(float(t), out)

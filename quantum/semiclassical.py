@@ -158,9 +158,9 @@ class Comparison:
 # ------------------------------------------------------------------------- geometry helpers
 def _round_sphere(manifold: Manifold) -> float | None:
     """The radius if the chart is the spherical-angle chart of a round sphere about 0."""
-    from classical.trajectory import _sphere_map
+    from classical.trajectory import sphere_map
 
-    A = _sphere_map(manifold)
+    A = sphere_map(manifold)
     if A is None:
         return None
     R = abs(np.linalg.det(A)) ** (1 / 3)
@@ -492,7 +492,7 @@ def propagate_ensemble(manifold: Manifold, spin: Fraction | float, ensemble: Ens
             raise SemiclassicalError(f"the ensemble integration failed: {sol.message}")
         X = sol.y[:3 * n].T.reshape(len(times), n, 3)
         return R * X / np.linalg.norm(X, axis=2, keepdims=True)
-    from classical.trajectory import _frame_quality
+    from classical.trajectory import frame_quality
 
     rhs, S12 = _chart_rhs(manifold, s, mass)
     z0 = np.vstack([ensemble.coords.T, ensemble.velocity.T, np.full(n, S12)])
@@ -502,7 +502,7 @@ def propagate_ensemble(manifold: Manifold, spin: Fraction | float, ensemble: Ens
         raise SemiclassicalError(f"the ensemble integration failed: {sol.message}")
     z = sol.y.reshape(5, n, len(times))
     u = np.moveaxis(z[:2], 0, -1)                         # (n, T, 2)
-    worst = min(_frame_quality(manifold, u[i, j]) for i in range(0, n, max(1, n // 16))
+    worst = min(frame_quality(manifold, u[i, j]) for i in range(0, n, max(1, n // 16))
                 for j in range(0, len(times), max(1, len(times) // 16)))
     if worst < 1e-3:
         raise SemiclassicalError("an ensemble member came close to a singular point of the "
@@ -561,7 +561,8 @@ def axisym_resolution(manifold: Manifold, wavenumber: float, width: float) -> in
 
 def _quantum_axisym(manifold, spin, at, heading, wavenumber, width, times, *, hbar, mass,
                     resolution, spin_structure, snap_idx, quiet) -> dict:
-    from .evolution import AxisymExact, _progress
+    from .evolution import AxisymExact
+    from .progress import progress
 
     m_max = axisym_m_max(manifold, spin, at, wavenumber, width)
     if m_max > 1200:
@@ -585,7 +586,7 @@ def _quantum_axisym(manifold, spin, at, heading, wavenumber, width, times, *, hb
         raise SemiclassicalError(f"the axisym basis captures the packet only to 1 − {loss:.2g} "
                                  f"(resolution {res}): raise the resolution")
     cen, spr = [], []
-    with _progress(len(times), quiet, "quantum") as bar:
+    with progress(len(times), quiet, "quantum") as bar:
         for t in times:
             c, w = ex.moments(float(t))
             cen.append(c)

@@ -274,7 +274,9 @@ def test_check_times():
 
 def test_memory_does_not_grow_with_samples(S2):
     """Only the requested snapshots are kept: the traced peak of a run with 200 samples is
-    within a few state vectors of one with 10 (storing the states would add 190 of them)."""
+    within a few state vectors of one with 10 (storing the states would add 190 of them; the
+    bound was 5 states until it failed by 0.5 % in one test order, the observables alone
+    being ~5 states' worth)."""
     import tracemalloc
 
     b = grid_bundle(S2, 32)
@@ -290,7 +292,9 @@ def test_memory_does_not_grow_with_samples(S2):
         tracemalloc.stop()
         assert len(rec.snapshots) == 2 and not rec.states
     state_bytes = psi.nbytes
-    assert peaks[1] - peaks[0] < 5 * state_bytes
+    # the observables of the 190 extra samples (time, centroid, norm, energy, spread: ~0.9 kB
+    # each) take ~5 states' worth; storing the states would take 190
+    assert peaks[1] - peaks[0] < 20 * state_bytes
 
 
 @pytest.mark.slow

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import tempfile
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
 from classical.errors import CurvedspinError
+from quantum.progress import progress  # noqa: F401 — re-exported for the sub-commands
 
 __all__ = ["UsageError", "Parser", "positive_float", "surface_param", "check_output",
            "atomic_write", "save_npz", "progress", "add_surface_arguments", "PLOT_FORMATS"]
@@ -126,14 +125,3 @@ def save_npz(path: Path, arrays: dict) -> None:
     atomic_write(path, write)
 
 
-@contextmanager
-def progress(total: int, quiet: bool, desc: str) -> Iterator:
-    """A tqdm bar on a terminal; nothing when stderr is piped or with --quiet."""
-    from tqdm import tqdm
-
-    disable = quiet or not sys.stderr.isatty()
-    bar = tqdm(total=total, desc=desc, disable=disable, leave=False, file=sys.stderr)
-    try:
-        yield bar
-    finally:
-        bar.close()

@@ -278,9 +278,9 @@ def _run_exact(args, manifold, spin, times, snaps) -> dict:
     t1 = time.perf_counter()
     rec = {"t": [], "norm": [], "energy": [], "centroid_xyz": [], "density": []}
     E = ex.energy()
-    from quantum.evolution import _progress
+    from quantum.progress import progress
 
-    with _progress(len(times), args.quiet, "exact") as bar:
+    with progress(len(times), args.quiet, "exact") as bar:
         for k, t in enumerate(times):
             psi = ex.evaluate(float(t))
             dens = np.abs(psi) ** 2
