@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import tempfile
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
 from classical.errors import CurvedspinError
+from quantum.progress import progress  # noqa: F401 — re-exported for the sub-commands
 
 __all__ = ["UsageError", "Parser", "positive_float", "surface_param", "check_output",
            "atomic_write", "save_npz", "progress", "add_surface_arguments", "PLOT_FORMATS"]
@@ -76,6 +75,18 @@ def add_spin_structure_argument(parser: argparse.ArgumentParser) -> None:
                         "half-integer spin only")
 
 
+def add_units_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--hbar`` and ``--mass`` (both default 1: the conventions' natural units)."""
+    parser.add_argument("--hbar", type=positive_float, default=1.0, help="ħ (default 1)")
+    parser.add_argument("--mass", type=positive_float, default=1.0, help="m (default 1)")
+
+
+def check_mesh_or_surface(args: argparse.Namespace) -> None:
+    """Refuse ``--mesh`` together with ``--surface``/``--param`` (one geometry per run)."""
+    if args.mesh is not None and (args.surface != "sphere" or args.param):
+        raise UsageError("give either --mesh or --surface/--param, not both")
+
+
 def check_output(path: Path | None, suffixes: Sequence[str], flag: str) -> None:
     """Refuse an output path before any work is done."""
     if path is None:
@@ -114,14 +125,3 @@ def save_npz(path: Path, arrays: dict) -> None:
     atomic_write(path, write)
 
 
-@contextmanager
-def progress(total: int, quiet: bool, desc: str) -> Iterator:
-    """A tqdm bar on a terminal; nothing when stderr is piped or with --quiet."""
-    from tqdm import tqdm
-
-    disable = quiet or not sys.stderr.isatty()
-    bar = tqdm(total=total, desc=desc, disable=disable, leave=False, file=sys.stderr)
-    try:
-        yield bar
-    finally:
-        bar.close()
