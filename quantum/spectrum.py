@@ -79,6 +79,7 @@ def default_shift(H: sps.spmatrix, M: sps.spmatrix) -> float:
 
 SOLVERS = ("auto", "lanczos", "arpack", "dense", "slepc")
 STALL_TOL = 1e-8   # block Lanczos: a stalled residual (relative to θ_max) accepted below this
+INTERIOR_LIMIT = 500_000   # unknowns up to which the shift may go into the spectrum
 
 
 def _one_blas_thread():
@@ -415,7 +416,8 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
     instead of 288 solves). The result is accepted only if the factorisation's inertia
     (:meth:`ShiftInvert.negative_pivots`) counts exactly the levels found below σ — then
     they are the lowest — and a test solve is backward stable; otherwise the solve is
-    redone from σ below the spectrum (``info["interior"]`` says which).
+    redone from σ below the spectrum (``info["interior"]`` says which). Only up to
+    INTERIOR_LIMIT unknowns (the inertia check copies U).
     """
     n = H.shape[0]
     if not 1 <= k <= n:
@@ -447,8 +449,11 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
         w, v = eigensolve(H, M, k, sigma)
         return w, v
     with _one_blas_thread():
+        # the inertia check copies U (about half the factor: +72 MiB of 410 at 40,962
+        # unknowns); above INTERIOR_LIMIT memory, not time, bounds a solve, and the memory
+        # estimate is calibrated without that copy, so the shift stays below the spectrum
         if (level_spacing is not None and solver == "lanczos" and coords is not None
-                and sigma < 0 and level_spacing > 0):
+                and sigma < 0 and level_spacing > 0 and n <= INTERIOR_LIMIT):
             found = _interior_solve(H, M, k, nev, 0.4 * level_spacing * nev, tol, coords,
                                     info)
             if found is not None:
