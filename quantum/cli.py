@@ -10,12 +10,21 @@ written to a temporary name and renamed, so a failed run leaves none behind.
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
-from classical.errors import CurvedspinError
+# One BLAS thread unless the user chose a threading (set before numpy is first imported): the
+# solvers pin BLAS to one thread anyway (threaded OpenBLAS made SuperLU up to 28× slower on a
+# busy 2-core machine), and left unset OpenBLAS starts worker threads and buffers that cost
+# ~0.4 s of a 5 s mesh solve here (fresh memory is expensive on these VMs).
+if not any(v in os.environ for v in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS",
+                                     "OMP_NUM_THREADS")):
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
-from .commands.common import Parser
+from classical.errors import CurvedspinError  # noqa: E402 — after the BLAS setting
+
+from .commands.common import Parser  # noqa: E402
 
 __all__ = ["main", "build_parser", "SUBCOMMANDS"]
 

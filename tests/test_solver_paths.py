@@ -252,3 +252,21 @@ def test_mesh_path_imports_neither_sympy_nor_matplotlib(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
                          text=True, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
     assert out.returncode == 0, out.stderr[-500:]
+
+
+@pytest.mark.parametrize("preset, expected", [({}, "1"), ({"OMP_NUM_THREADS": "2"}, "unset"),
+                                              ({"OPENBLAS_NUM_THREADS": "2"}, "2")])
+def test_cli_runs_blas_on_one_thread_unless_the_user_chose(preset, expected):
+    """The command line sets OPENBLAS_NUM_THREADS=1 before numpy loads, unless a threading
+    was chosen (any of OPENBLAS_/GOTO_/OMP_NUM_THREADS)."""
+    import os
+
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")}
+    env.update(preset, PYTHONPATH=str(ROOT))
+    code = ("import os, sys; import quantum.cli; "
+            "assert 'numpy' not in sys.modules; "
+            "print(os.environ.get('OPENBLAS_NUM_THREADS', 'unset'))")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True).stdout.strip()
+    assert out == expected
