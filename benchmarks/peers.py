@@ -521,6 +521,7 @@ def plot(summary: list[dict], out: Path, meta: dict) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
 
     threads = sorted({s["threads"] for s in summary})
     fig, axes = plt.subplots(1, len(threads) + 1, figsize=(5.2 * (len(threads) + 1), 4.4))
@@ -543,6 +544,8 @@ def plot(summary: list[dict], out: Path, meta: dict) -> None:
                ylabel=f"whole process to {meta['k']} eigenpairs (s)",
                title=f"time, BLAS threads: {th}")
         ax.grid(True, which="both", alpha=0.3)
+        # a decade-short axis would label its minor ticks too, on top of each other
+        ax.xaxis.set_minor_formatter(NullFormatter())
     ax = axes[-1]
     seen = set()
     for (tool, spin) in dict.fromkeys((s["tool"], s["spin"]) for s in summary):
