@@ -87,13 +87,15 @@ def estimate_dof(manifold: Manifold | None, method: str, resolution: int) -> int
 
 
 # calibration of estimate_memory (README, "Eigen-solver"): peak RSS (getrusage, /usr/bin/time
-# -v) of `curvedspin eigs --mesh FILE --spin 1 --k 50` (lanczos) was 0.54 / 1.86 / 7.28 GiB at
-# 40,962 / 163,842 / 655,362 vertices. Beyond the Krylov basis (3·nev + 16 vectors with the
-# restart copy) it grows like N·(700·log₂N − 5300) bytes: LU fill ∝ N log N, plus the mesh,
-# halfedge, bundle and matrix arrays; fitted at 163,842 and 655,362, 10% margin on top
-_BYTES_BASE = 300e6              # interpreter, numpy/scipy
-_BYTES_PER_DOF_LOG2 = 700.0
-_BYTES_PER_DOF = -5300.0
+# -v) of `curvedspin eigs --mesh FILE --spin 1 --k 50` (lanczos, METIS ordering) was 411 MiB /
+# 1.43 GiB / 6.44 GiB at 40,962 / 163,842 / 1,004,892 vertices. Beyond the Krylov basis
+# (2·nev + 16 vectors: restarts are in place) it grows like N·(165·log₂N + 3800) bytes: LU
+# fill ∝ N log N, plus the mesh, halfedge, bundle and matrix arrays, and up to 500,000
+# unknowns the copy of U that the interior shift's inertia check makes; fitted at the two
+# smaller sizes, so it overestimates the 10⁶ solve (10.4 against 6.4 GiB), 10% margin on top
+_BYTES_BASE = 80e6               # interpreter, numpy/scipy
+_BYTES_PER_DOF_LOG2 = 165.0
+_BYTES_PER_DOF = 3800.0
 LARGE_SOLVE = 200_000            # unknowns above which the estimate is reported
 
 
@@ -103,8 +105,8 @@ def estimate_memory(dof: int, k: int, complex_valued: bool = True) -> int:
     bytes per entry and is otherwise assumed as large: not measured separately)."""
     value = 16 if complex_valued else 8
     nev = k + max(6, k // 4)
-    per_dof = max(_BYTES_PER_DOF_LOG2 * math.log2(max(dof, 2)) + _BYTES_PER_DOF, 1000.0)
-    return int(1.1 * (_BYTES_BASE + dof * (per_dof + value * (3 * nev + 16))))
+    per_dof = _BYTES_PER_DOF_LOG2 * math.log2(max(dof, 2)) + _BYTES_PER_DOF
+    return int(1.1 * (_BYTES_BASE + dof * (per_dof + value * (2 * nev + 16))))
 
 
 def available_memory() -> int:
