@@ -223,6 +223,13 @@ class ShiftInvert:
         return self.lu.solve(x[self.perm])[self.iperm]
 
 
+def _diagonal_mass(M: sps.spmatrix) -> np.ndarray | None:
+    """The masses if M is diagonal with positive entries (block Lanczos needs M^{1/2}),
+    else None."""
+    m = M.diagonal().real
+    return m if M.nnz <= M.shape[0] and bool(np.all(m > 0)) else None
+
+
 def _rayleigh_ritz(H: sps.spmatrix, M: sps.spmatrix, v: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Eigenpairs of H and M projected on span(v), back in the full space (M-orthonormal)."""
@@ -307,6 +314,12 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
     info.update(block=b, basis=m, solves=0, restarts=0)
     history: list[float] = []
 
+    def converged(c: int, theta: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The nev wanted pairs from the basis V[:, :c]: θ and x = D⁻¹ V S."""
+        x = V[:, :c] @ S[:, :nev]
+        x /= d[:, None]
+        return theta[:nev], x
+
     def ritz(c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ritz values (descending |θ|: the λ nearest σ first), vectors and residual norms
         of the basis V[:, :c], whose residual block V[:, c:c + b] couples through
@@ -351,9 +364,7 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
                 theta, S, resid = ritz(cols - b)
                 if np.all(resid <= tol * np.abs(theta[:nev])):
                     info["early_exit"] = cols - b
-                    x = V[:, :cols - b] @ S[:, :nev]
-                    x /= d[:, None]
-                    return theta[:nev], x
+                    return converged(cols - b, theta, S)
         cols -= b                              # basis V[:, :cols]; residual block after it
         theta, S, resid = ritz(cols)
         # relative to ‖T‖ = θ_max, as the rounding floor of the restarts is (a residual
@@ -370,9 +381,7 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
         if np.all(resid <= tol * np.abs(theta[:nev])) or stalled:
             if stalled:
                 info["stalled_at"] = worst
-            x = V[:, :cols] @ S[:, :nev]
-            x /= d[:, None]
-            return theta[:nev], x
+            return converged(cols, theta, S)
         # thick restart: Ritz vectors, then the residual block; T in arrow form. The kept
         # set must not cut a cluster of close Ritz values (convergence stalls there)
         p = nev + b
@@ -472,18 +481,20 @@ def _interior_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigma: f
     t0 = time.perf_counter()
     record: dict = {"sigma": sigma}
     info["interior"] = record
-    if not (M.nnz <= n and bool(np.all(M.diagonal().real > 0))):
-        record["accepted"], record["reason"] = False, "M is not diagonal"
-        return None
+
+    def reject(reason: str) -> None:
+        record.update(accepted=False, reason=reason, attempt_s=time.perf_counter() - t0)
+
+    mass = _diagonal_mass(M)
+    if mass is None:
+        return reject("M is not diagonal")
     op = ShiftInvert(H, M, sigma, coords)
     below = op.negative_pivots()
     t1 = time.perf_counter()
-    if below is None or below >= nev:
-        record["accepted"] = False
-        record["reason"] = ("SuperLU pivoted" if below is None else
-                            f"{below} levels below σ: σ above the wanted ones")
-        record["attempt_s"] = t1 - t0
-        return None
+    if below is None:
+        return reject("SuperLU pivoted")
+    if below >= nev:
+        return reject(f"{below} levels below σ: σ above the wanted ones")
     # a solve's backward error: no pivoting on an indefinite A is safe unless a pivot is
     # tiny, which this shows (measured ~1e-16 on the icospheres)
     rng = np.random.default_rng(7)
@@ -494,24 +505,17 @@ def _interior_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigma: f
     berr = float(np.linalg.norm(A @ x - rhs) / (scale * np.linalg.norm(x) + np.linalg.norm(rhs)))
     record["backward_error"] = berr
     if not berr < 1e-12:
-        record["accepted"], record["reason"] = False, f"backward error {berr:.1e}"
-        record["attempt_s"] = time.perf_counter() - t0
-        return None
+        return reject(f"backward error {berr:.1e}")
     lanczos: dict = {}
     try:
-        theta, v = block_lanczos(op, M.diagonal().real, nev, tol=tol or 1e-9, info=lanczos)
+        theta, v = block_lanczos(op, mass, nev, tol=tol or 1e-9, info=lanczos)
     except NotConverged as exc:
-        record["accepted"], record["reason"] = False, str(exc)
-        record["attempt_s"] = time.perf_counter() - t0
-        return None
+        return reject(str(exc))
     t2 = time.perf_counter()
     found_below = int(np.count_nonzero(theta < 0))
     record.update(levels_below=below, found_below=found_below)
     if found_below != below:
-        record["accepted"] = False
-        record["reason"] = f"found {found_below} of the {below} levels below σ"
-        record["attempt_s"] = t2 - t0
-        return None
+        return reject(f"found {found_below} of the {below} levels below σ")
     record["accepted"] = True
     wr, vr = _rayleigh_ritz(H, M, v)
     info.update(lanczos, factor_s=t1 - t0, fill=op.fill, ordering=op.ordering, sigma=sigma,
@@ -526,18 +530,18 @@ def _shift_invert_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigm
 
     n = H.shape[0]
     t0 = time.perf_counter()
-    diagonal = M.nnz <= n and bool(np.all(M.diagonal().real > 0))
+    mass = _diagonal_mass(M)
     use_nd = solver == "lanczos" and coords is not None and sigma < 0
     op = ShiftInvert(H, M, sigma, coords if use_nd else None)
     t1 = time.perf_counter()
     info.update(factor_s=t1 - t0, fill=op.fill, ordering=op.ordering, sigma=sigma)
     v = None
-    if solver == "lanczos" and diagonal:
+    if solver == "lanczos" and mass is not None:
         # residual 1e-9·θ for every pair: eigenvalue errors ≲ r²/gap, measured ≤ 2e-12
         # relative against tol = 1e-10 (s = 0, 1 on the 40,962-vertex icosphere; 1e-10 costs
         # 5 % more solves) and ≤ 1e-13 against ARPACK at machine precision in the tests
         try:
-            _, v = block_lanczos(op, M.diagonal().real, nev, tol=tol or 1e-9, info=info)
+            _, v = block_lanczos(op, mass, nev, tol=tol or 1e-9, info=info)
         except NotConverged as exc:       # never seen in the tests; ARPACK as a safety net
             info["fallback"] = f"arpack ({exc})"
     if v is None:

@@ -227,10 +227,6 @@ def icosphere(level: int, radius: float = 1.0) -> TriangleMesh:
     return TriangleMesh(radius * V, F)
 
 
-def _icosahedron() -> tuple[np.ndarray, np.ndarray]:
-    return icosphere(0).vertices, icosphere(0).faces
-
-
 def geodesic_sphere(frequency: int, radius: float = 1.0) -> TriangleMesh:
     """The icosahedral geodesic sphere of ``frequency`` n: each icosahedron face cut into n²
     triangles on a flat barycentric grid, projected onto the sphere: 10·n² + 2 vertices, as
@@ -239,7 +235,8 @@ def geodesic_sphere(frequency: int, radius: float = 1.0) -> TriangleMesh:
     n = int(frequency)
     if n < 1:
         raise MeshError(f"geodesic sphere frequency must be ≥ 1, got {frequency}")
-    V0, F0 = _icosahedron()
+    ico = icosphere(0)
+    V0, F0 = ico.vertices, ico.faces
     # barycentric grid points (i, j) with i + j ≤ n of one face, and the n² triangles on them
     i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
     ok = i + j <= n
