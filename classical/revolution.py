@@ -85,17 +85,16 @@ class RevolutionProfile:
 
     @classmethod
     def from_closed_form(cls, geometry: ProfileGeometry,
-                         curve: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]], *,
+                         height: Callable[[np.ndarray], np.ndarray], *,
                          t_range: tuple[float, float], periodic: bool, name: str,
                          params: Mapping[str, float | str], coords: tuple[str, str]
                          ) -> RevolutionProfile:
-        """A profile from closed forms: ``geometry`` t ↦ (ρ, √g_tt, ω_φ) and the meridian
-        ``curve`` t ↦ (ρ, z), which gives X = (ρ cosφ, ρ sinφ, z)."""
+        """A profile from closed forms: ``geometry`` t ↦ (ρ, √g_tt, ω_φ) and the meridian's
+        ``height`` t ↦ z, which with geometry's ρ gives X = (ρ cosφ, ρ sinφ, z)."""
 
         def embed(t: np.ndarray, phi: np.ndarray) -> np.ndarray:
             t, phi = np.broadcast_arrays(np.asarray(t, float), np.asarray(phi, float))
-            rho, z = curve(t)
-            rho, z = np.broadcast_arrays(rho, z)
+            rho, z = np.broadcast_arrays(geometry(t)[0], height(t))
             return np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=-1)
 
         return cls(geometry, t_range=t_range, periodic=periodic, embedding=embed, name=name,

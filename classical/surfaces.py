@@ -237,7 +237,7 @@ def sphere_profile(radius: float = 1.0) -> RevolutionProfile:
         return R * np.sin(t), np.full_like(t, R), -np.cos(t)
 
     return RevolutionProfile.from_closed_form(
-        geometry, lambda t: (R * np.sin(t), R * np.cos(t)), t_range=(0.0, math.pi),
+        geometry, lambda t: R * np.cos(t), t_range=(0.0, math.pi),
         periodic=False, name="sphere", params={"radius": R}, coords=("theta", "phi"))
 
 
@@ -254,7 +254,7 @@ def spheroid_profile(a: float = 1.0, c: float = 0.5) -> RevolutionProfile:
         return A * sin, sg, -A * cos / sg
 
     return RevolutionProfile.from_closed_form(
-        geometry, lambda t: (A * np.sin(t), C * np.cos(t)), t_range=(0.0, math.pi),
+        geometry, lambda t: C * np.cos(t), t_range=(0.0, math.pi),
         periodic=False, name="spheroid", params={"a": A, "c": C}, coords=("theta", "phi"))
 
 
@@ -268,7 +268,7 @@ def torus_profile(R: float = 2.0, r: float = 1.0) -> RevolutionProfile:
         return RR + rr * np.cos(t), np.full_like(t, rr), np.sin(t)
 
     return RevolutionProfile.from_closed_form(
-        geometry, lambda t: (RR + rr * np.cos(t), rr * np.sin(t)),
+        geometry, lambda t: rr * np.sin(t),
         t_range=(0.0, 2 * math.pi), periodic=True, name="torus", params={"R": RR, "r": rr},
         coords=("theta", "phi"))
 
