@@ -225,7 +225,7 @@ def graph(h: str = "0.2*sin(x)*cos(y)", Lx: float = 2 * math.pi,
 
 # ---------------------------------------------------------------------------- closed forms
 # The numeric profiles of the surfaces of revolution above: (ρ, √g_tt, ω_φ) and the meridian
-# (ρ, z) in the same chart, written out from their embeddings (ω_φ = −ρ'/√g_tt; the module
+# height z in the same chart, written out from their embeddings (ω_φ = −ρ'/√g_tt; the module
 # doc of classical.revolution). They validate their parameters with the same checks and
 # messages as the symbolic factories, and agree with them to rounding (tests).
 def sphere_profile(radius: float = 1.0) -> RevolutionProfile:
