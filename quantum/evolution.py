@@ -37,6 +37,7 @@ from scipy.special import jv
 from classical.errors import CurvedspinError
 
 from .progress import progress
+from .threads import one_blas_thread
 
 __all__ = ["EvolutionError", "CrankNicolson", "Chebyshev", "Krylov", "EigenDecomposition",
            "AxisymExact", "cn_energy",
@@ -92,9 +93,7 @@ class CrankNicolson:
         self.steps = 0
 
     def step(self, psi: np.ndarray, n: int = 1) -> np.ndarray:
-        from .spectrum import _one_blas_thread
-
-        with _one_blas_thread():        # threaded BLAS inside SuperLU's solves is far slower
+        with one_blas_thread():        # threaded BLAS inside SuperLU's solves is far slower
             for _ in range(n):
                 psi = self._lu.solve(self._rhs @ psi)
         self.steps += n
@@ -219,7 +218,7 @@ class Krylov:
                  tol: float = 1e-8, target: str = "state", block: int = 40,
                  max_dim: int = 4000, sigma: float | None = None,
                  coords: np.ndarray | None = None) -> None:
-        from .spectrum import ShiftInvert, _one_blas_thread, default_shift
+        from .spectrum import ShiftInvert, default_shift
 
         if not (math.isfinite(t_max) and t_max >= 0):
             raise EvolutionError(f"t_max must be a non-negative time, got {t_max:g}")
@@ -253,7 +252,7 @@ class Krylov:
         V[:, 0] = psi0 / nrm
         m, w, last = 1, V[:, 0], None
         self.change = math.inf
-        with _one_blas_thread():        # threaded BLAS inside SuperLU's solves is far slower
+        with one_blas_thread():        # threaded BLAS inside SuperLU's solves is far slower
             while True:
                 target_dim = min(m + block, V.shape[1])
                 exhausted = False

@@ -48,6 +48,8 @@ import scipy.sparse.linalg as spla
 
 from classical.errors import CurvedspinError
 
+from .threads import one_blas_thread
+
 __all__ = ["Multiplet", "lowest_eigenpairs", "group_multiplets", "default_shift",
            "block_lanczos", "nested_dissection", "fill_reducing_order", "ShiftInvert",
            "DENSE_LIMIT", "SOLVERS"]
@@ -80,17 +82,6 @@ def default_shift(H: sps.spmatrix, M: sps.spmatrix) -> float:
 SOLVERS = ("auto", "lanczos", "arpack", "dense", "slepc")
 STALL_TOL = 1e-8   # block Lanczos: a stalled residual (relative to θ_max) accepted below this
 INTERIOR_LIMIT = 500_000   # unknowns up to which the shift may go into the spectrum
-
-
-def _one_blas_thread():
-    """A context in which BLAS runs on one thread (see the module notes)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
-        from contextlib import nullcontext
-
-        return nullcontext()
-    return threadpool_limits(1, user_api="blas")
 
 
 def nested_dissection(xyz: np.ndarray, A: sps.spmatrix, leaf: int = 32) -> np.ndarray:
@@ -178,7 +169,7 @@ class ShiftInvert:
                  coords: np.ndarray | None = None) -> None:
         A = sps.csc_matrix(H - sigma * M)
         self.shape, self.dtype = A.shape, A.dtype
-        with _one_blas_thread():
+        with one_blas_thread():
             if coords is None:
                 self.perm, self.ordering = None, "COLAMD"
                 self.lu = spla.splu(A)
@@ -457,7 +448,7 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
 
         w, v = eigensolve(H, M, k, sigma)
         return w, v
-    with _one_blas_thread():
+    with one_blas_thread():
         # the inertia check copies U (about half the factor: +72 MiB of 410 at 40,962
         # unknowns); above INTERIOR_LIMIT memory, not time, bounds a solve, and the memory
         # estimate is calibrated without that copy, so the shift stays below the spectrum

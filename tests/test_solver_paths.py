@@ -270,3 +270,18 @@ def test_cli_runs_blas_on_one_thread_unless_the_user_chose(preset, expected):
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, check=True).stdout.strip()
     assert out == expected
+
+
+def test_one_blas_thread_limits_numpys_and_scipys_blas():
+    """Inside the solvers' context every loaded BLAS (numpy's and scipy's own OpenBLAS, which
+    SuperLU uses) is on one thread, whatever the process default."""
+    from threadpoolctl import threadpool_info
+
+    from quantum.threads import one_blas_thread
+
+    libs = [i for i in threadpool_info() if i["user_api"] == "blas"]
+    assert libs
+    with one_blas_thread():
+        inside = [i for i in threadpool_info() if i["user_api"] == "blas"]
+        assert {i["filepath"] for i in inside} >= {i["filepath"] for i in libs}
+        assert all(i["num_threads"] == 1 for i in inside)

@@ -62,7 +62,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator, Mapping
-from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import lru_cache
@@ -74,12 +73,8 @@ import scipy.linalg as sla
 from classical.errors import CurvedspinError
 from classical.revolution import RevolutionProfile
 
-try:
-    from threadpoolctl import ThreadpoolController
-except ImportError:  # pragma: no cover - threadpoolctl is a dependency
-    ThreadpoolController = None
-
 from ..spin import is_half_integer, parse_spin
+from ..threads import one_blas_thread
 
 if TYPE_CHECKING:
     from classical.geometry import Manifold
@@ -642,30 +637,12 @@ def axisym_spectrum(manifold: Surface, spin: str | float | Fraction, k: int, *,
     profile = _Profile(manifold)
     _check_spin_structure(profile, s, spin_structure)
     n = DEFAULT_RESOLUTION if resolution is None else int(resolution)
-    with _one_blas_thread():
+    with one_blas_thread():
         while True:
             result = _solve(profile, s, k, n, spin_structure, m_max, hbar, mass)
             if resolution is not None or result.tail <= TAIL_TOLERANCE or n >= MAX_RESOLUTION:
                 return result
             n = min(2 * n, MAX_RESOLUTION)
-
-
-_BLAS_CONTROLLER: list = []
-
-
-def _one_blas_thread() -> AbstractContextManager:
-    """BLAS/LAPACK on one thread for the block solves.
-
-    The blocks (n × n, n = 48 by default) are far too small to gain from threads, and threads
-    can cost a lot: on a 2-core machine with the other core busy, a threaded 48×48 eigh took
-    6 ms instead of 0.3 ms (measured), 20× on the whole solve. The threadpoolctl controller
-    (which finds the loaded BLAS libraries, ~3 ms) is made once per process.
-    """
-    if ThreadpoolController is None:  # pragma: no cover - threadpoolctl is a dependency
-        return nullcontext()
-    if not _BLAS_CONTROLLER:
-        _BLAS_CONTROLLER.append(ThreadpoolController())
-    return _BLAS_CONTROLLER[0].limit(limits=1, user_api="blas")
 
 
 def _solve(profile: _Profile, s: Fraction, k: int, n: int, spin_structure: str,
