@@ -185,14 +185,19 @@ class ShiftInvert:
         included; ``lu.L``/``lu.U`` would copy both factors just to count them)."""
         return int(self.lu.nnz)
 
+    @property
+    def pivoted(self) -> bool:
+        """Whether SuperLU pivoted (the COLAMD path, or a zero pivot it had to avoid)."""
+        return self.perm is None or bool(np.any(self.lu.perm_r != np.arange(self.shape[0])))
+
     def negative_pivots(self) -> int | None:
         """The number of eigenvalues of (H, M) below σ, from the factorisation's inertia.
 
         Without pivoting A = LU = L D Lᴴ with D = diag U, so by Sylvester's law of inertia
-        (and M > 0) the negative pivots count the λ < σ. None where SuperLU did pivot (COLAMD
-        path, or a zero pivot it had to avoid): the count is then unknown.
+        (and M > 0) the negative pivots count the λ < σ. None where SuperLU did pivot: the
+        count is then unknown. It copies U (SuperLU exposes its diagonal no other way).
         """
-        if self.perm is None or np.any(self.lu.perm_r != np.arange(self.shape[0])):
+        if self.pivoted:
             return None
         return int(np.count_nonzero(self.lu.U.diagonal().real < 0))
 
@@ -213,12 +218,45 @@ class ShiftInvert:
             return xp
         return self.lu.solve(x[self.perm])[self.iperm]
 
+    def solve_ordered(self, x: np.ndarray) -> np.ndarray:
+        """A⁻¹x with x and the result in the factor's own ordering (x[perm]; the identity on
+        the COLAMD path): an iteration that runs in this ordering permutes nothing per solve.
+        A block is best given in Fortran order, SuperLU's layout."""
+        return self.lu.solve(np.asarray(x, dtype=self.dtype))
+
 
 def _diagonal_mass(M: sps.spmatrix) -> np.ndarray | None:
     """The masses if M is diagonal with positive entries (block Lanczos needs M^{1/2}),
     else None."""
     m = M.diagonal().real
     return m if M.nnz <= M.shape[0] and bool(np.all(m > 0)) else None
+
+
+def _rayleigh_quotients(H: sps.spmatrix, v: np.ndarray, chunk: int = 8) -> np.ndarray:
+    """λ_i = x_iᴴ H x_i for M-orthonormal columns x_i: for a Ritz vector with residual r the
+    error is O(r²), as for a full Rayleigh–Ritz step, at a few columns' memory."""
+    w = np.empty(v.shape[1])
+    for j in range(0, v.shape[1], chunk):
+        x = v[:, j:j + chunk]
+        w[j:j + chunk] = np.einsum("ij,ij->j", x.conj(), H @ x).real
+    return w
+
+
+def _column_norms(W: np.ndarray) -> np.ndarray:
+    """‖W[:, j]‖ of a block, 4× faster than np.linalg.norm(W, axis=0) (which forms |W|²):
+    a Fortran-ordered complex block is read as real rows of its transpose."""
+    if W.dtype.kind == "c" and W.flags.f_contiguous:
+        R = W.T.view(np.float64)
+        return np.sqrt(np.einsum("ij,ij->i", R, R))
+    return np.linalg.norm(W, axis=0)
+
+
+def _panel_product(V: np.ndarray, c: int, S: np.ndarray, rows: int = 4096) -> None:
+    """V[:, :p] ← V[:, :c] S in place (S is c × p, p ≤ c), by row panels: no n × p
+    temporary (memory first touched costs ~3 ms/MB on this machine's VMs)."""
+    S = np.ascontiguousarray(S)
+    for i in range(0, V.shape[0], rows):
+        V[i:i + rows, :S.shape[1]] = V[i:i + rows, :c] @ S
 
 
 def _rayleigh_ritz(H: sps.spmatrix, M: sps.spmatrix, v: np.ndarray
@@ -276,11 +314,15 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
     ``block`` vectors at a time; after Rayleigh–Ritz on the projected matrix its nev + block
     best Ritz vectors and the residual block are kept. Converged when every wanted Ritz pair has
     ‖T y − θ y‖ ≤ tol·|θ| (tested after every block once the basis holds nev + 2 blocks, so
-    the iteration stops mid-cycle). Returns (θ by descending |θ|, the vectors x = D⁻¹y of
-    Hψ = λMψ with λ = σ + 1/θ), x M-orthonormal.
+    the iteration stops mid-cycle). Returns (θ in ascending order of λ = σ + 1/θ, the vectors
+    x = D⁻¹y of Hψ = λMψ), x M-orthonormal. It runs in the factor's ordering (``op.perm``,
+    :meth:`ShiftInvert.solve_ordered`), so no solve permutes; x is in the original one.
     """
     n = op.shape[0]
     d = np.sqrt(np.asarray(mass, dtype=float))
+    perm = getattr(op, "perm", None)
+    if perm is not None:
+        d = d[perm]
     dtype = np.result_type(op.dtype, np.float64)
     b = max(1, min(block, n // 4))
     keep = nev + b
@@ -306,10 +348,18 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
     history: list[float] = []
 
     def converged(c: int, theta: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The nev wanted pairs from the basis V[:, :c]: θ and x = D⁻¹ V S."""
-        x = V[:, :c] @ S[:, :nev]
+        """The nev wanted pairs from the basis V[:, :c], by ascending λ: θ and x = D⁻¹ V S
+        (formed in V, then copied out in the original ordering)."""
+        order = np.argsort(1.0 / theta[:nev], kind="stable")
+        _panel_product(V, c, S[:, order])
+        x = V[:, :nev]
         x /= d[:, None]
-        return theta[:nev], x
+        if perm is None:
+            return theta[order], x.copy(order="F")
+        out = np.empty((n, nev), dtype=dtype, order="F")
+        for j in range(nev):                  # column gathers: 2× faster than x[iperm]
+            out[:, j] = x[op.iperm, j]
+        return theta[order], out
 
     def ritz(c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ritz values (descending |θ|: the λ nearest σ first), vectors and residual norms
@@ -324,7 +374,8 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
     for restart in range(max_restarts + 1):
         info["restarts"] = restart
         while cols <= m:
-            W = d[:, None] * op.solve(d[:, None] * V[:, cols - b:cols])   # Fortran order
+            W = op.solve_ordered(d[:, None] * V[:, cols - b:cols])     # Fortran order
+            W *= d[:, None]
             info["solves"] += b
             # pass 1: the recurrence couples the new block only to the last two blocks (to
             # every kept Ritz vector right after a restart), so project those out first;
@@ -337,11 +388,11 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
             W = gemm(-1.0, V[:, lo:cols], h[lo:], beta=1.0, c=W, overwrite_c=True)
             Vb = V[:, :cols]
             for _pass in range(2):
-                before = np.linalg.norm(W, axis=0)
+                before = _column_norms(W)
                 h2 = gemm(1.0, Vb, W, trans_a=adj)
                 W = gemm(-1.0, Vb, h2, beta=1.0, c=W, overwrite_c=True)
                 h += h2
-                if np.all(np.linalg.norm(W, axis=0) >= 0.7071 * before):
+                if np.all(_column_norms(W) >= 0.7071 * before):
                     break
                 info["extra_passes"] = info.get("extra_passes", 0) + 1
             Q, R = _orthonormal_block(W, h, Vb, rng)
@@ -378,11 +429,7 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
         p = nev + b
         while p < cols - 3 * b and abs(theta[p - 1]) - abs(theta[p]) < 1e-3 * abs(theta[p - 1]):
             p += 1
-        # V[:, :p] ← V[:, :cols] S[:, :p] in place, by row panels: no n × p temporary (on
-        # this machine's VMs memory first touched costs ~3 ms/MB, ~0.15 s per restart here)
-        Sp = np.ascontiguousarray(S[:, :p])
-        for i in range(0, n, 4096):
-            V[i:i + 4096, :p] = V[i:i + 4096, :cols] @ Sp
+        _panel_product(V, cols, S[:, :p])
         V[:, p:p + b] = V[:, cols:cols + b]
         coupling = T[cols:cols + b, cols - b:cols] @ S[cols - b:cols, :p]
         T[:] = 0.0
@@ -480,12 +527,9 @@ def _interior_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigma: f
     if mass is None:
         return reject("M is not diagonal")
     op = ShiftInvert(H, M, sigma, coords)
-    below = op.negative_pivots()
     t1 = time.perf_counter()
-    if below is None:
+    if op.pivoted:
         return reject("SuperLU pivoted")
-    if below >= nev:
-        return reject(f"{below} levels below σ: σ above the wanted ones")
     # a solve's backward error: no pivoting on an indefinite A is safe unless a pivot is
     # tiny, which this shows (measured ~1e-16 on the icospheres)
     rng = np.random.default_rng(7)
@@ -503,15 +547,40 @@ def _interior_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigma: f
     except NotConverged as exc:
         return reject(str(exc))
     t2 = time.perf_counter()
+    # the inertia only now: its copy of U then reuses the memory the basis has freed
+    below = op.negative_pivots()
     found_below = int(np.count_nonzero(theta < 0))
     record.update(levels_below=below, found_below=found_below)
+    if below >= nev:
+        return reject(f"{below} levels below σ: σ above the wanted ones")
     if found_below != below:
         return reject(f"found {found_below} of the {below} levels below σ")
     record["accepted"] = True
-    wr, vr = _rayleigh_ritz(H, M, v)
+    t3 = time.perf_counter()
+    w, v = _refined(H, v, k)
     info.update(lanczos, factor_s=t1 - t0, fill=op.fill, ordering=op.ordering, sigma=sigma,
-                iterate_s=t2 - t1, rayleigh_ritz_s=time.perf_counter() - t2)
-    return wr[:k], vr[:, :k]
+                iterate_s=t2 - t1, inertia_s=t3 - t2, rayleigh_ritz_s=time.perf_counter() - t3)
+    return w, v
+
+
+def _refined(H: sps.spmatrix, v: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The k lowest of block Lanczos's pairs (v M-orthonormal, by ascending λ), each λ its
+    Rayleigh quotient in H: the Ritz vectors already are the eigenbasis of the Krylov
+    space, so a full Rayleigh–Ritz step would only add n × nev temporaries."""
+    w = _rayleigh_quotients(H, v)
+    # the refinement reorders members of exactly degenerate levels (by ~1e-14 relative):
+    # sort the pairs, moving v's columns in place along the permutation's cycles
+    order = np.argsort(w, kind="stable")
+    done = order == np.arange(len(w))
+    for start in np.flatnonzero(~done):
+        if done[start]:
+            continue
+        first, j = v[:, start].copy(), start
+        while order[j] != start:
+            v[:, j] = v[:, order[j]]
+            done[j], j = True, order[j]
+        v[:, j], done[j] = first, True
+    return w[order][:k], v[:, :k]
 
 
 def _shift_invert_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigma: float,
@@ -526,13 +595,13 @@ def _shift_invert_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigm
     op = ShiftInvert(H, M, sigma, coords if use_nd else None)
     t1 = time.perf_counter()
     info.update(factor_s=t1 - t0, fill=op.fill, ordering=op.ordering, sigma=sigma)
-    v = None
+    v = theta = None
     if solver == "lanczos" and mass is not None:
         # residual 1e-9·θ for every pair: eigenvalue errors ≲ r²/gap, measured ≤ 2e-12
         # relative against tol = 1e-10 (s = 0, 1 on the 40,962-vertex icosphere; 1e-10 costs
         # 5 % more solves) and ≤ 1e-13 against ARPACK at machine precision in the tests
         try:
-            _, v = block_lanczos(op, mass, nev, tol=tol or 1e-9, info=info)
+            theta, v = block_lanczos(op, mass, nev, tol=tol or 1e-9, info=info)
         except NotConverged as exc:       # never seen in the tests; ARPACK as a safety net
             info["fallback"] = f"arpack ({exc})"
     if v is None:
@@ -550,11 +619,15 @@ def _shift_invert_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigm
         v = v[:, np.argsort(np.real(w))]
         info["solves"] = calls[0]
     t2 = time.perf_counter()
-    # M-orthonormalise and unmix: Arnoldi (complex case) returns vectors orthonormal only to
-    # its tolerance, and degenerate clusters may come back mixed
-    wr, vr = _rayleigh_ritz(H, M, v)
+    if theta is not None:
+        w, v = _refined(H, v, k)
+    else:
+        # M-orthonormalise and unmix: Arnoldi (complex case) returns vectors orthonormal
+        # only to its tolerance, and degenerate clusters may come back mixed
+        w, v = _rayleigh_ritz(H, M, v)
+        w, v = w[:k], v[:, :k]
     info.update(iterate_s=t2 - t1, rayleigh_ritz_s=time.perf_counter() - t2)
-    return wr[:k], vr[:, :k]
+    return w, v
 
 
 def group_multiplets(eigenvalues: np.ndarray, rtol: float = 1e-2,

@@ -126,3 +126,41 @@ def test_bad_meshes_are_refused_with_one_line():
     F2 = np.vstack([F, np.where(F == 0, 0, F + 3)])
     with pytest.raises(MeshError, match="vertex 0 is non-manifold"):
         mesh_bundle(TriangleMesh(V2, F2))
+
+
+def test_fans_per_vertex_agree_with_a_graph_search():
+    """Pointer doubling counts the fans round each vertex as connected components of the
+    'next halfedge round the tail' links do: on random pieces of icospheres (boundaries,
+    several pieces) and on bow-ties glued at a vertex (two fans there)."""
+    import scipy.sparse as sps
+    from scipy.sparse.csgraph import connected_components
+
+    from quantum.discretisations.mesh import _fans_per_vertex
+
+    def by_search(m):
+        h = np.arange(len(m.tails))
+        nxt = m.twin[3 * (h // 3) + (h % 3 + 2) % 3]
+        ok = nxt >= 0
+        adj = sps.coo_matrix((np.ones(ok.sum()), (h[ok], nxt[ok])), shape=(len(h),) * 2)
+        label = connected_components(adj, directed=False)[1]
+        pairs = np.unique(m.tails.astype(np.int64) * len(h) + label)
+        return np.bincount(pairs // len(h), minlength=m.n_vertices)
+
+    rng = np.random.default_rng(5)
+    bowties = 0
+    for trial in range(150):
+        base = icosphere(int(rng.integers(0, 3)))
+        F = base.faces[rng.random(len(base.faces)) < rng.uniform(0.3, 1.0)]
+        V = base.vertices
+        if trial % 3 == 0:             # a displaced copy sharing vertex 0
+            F2 = F + base.n_vertices
+            F2[F2 == base.n_vertices] = 0
+            V, F = np.vstack([V, V + 3]), np.vstack([F, F2])
+        used = np.unique(F)
+        remap = np.full(len(V), -1)
+        remap[used] = np.arange(len(used))
+        m = TriangleMesh(V[used], remap[F])
+        fans = _fans_per_vertex(m)
+        assert np.array_equal(fans, by_search(m)), trial
+        bowties += int(np.any(fans > 1))
+    assert bowties > 20

@@ -184,6 +184,24 @@ def test_block_lanczos_refills_a_block_when_the_krylov_space_closes():
     assert np.allclose(x.T @ x, np.eye(20), atol=1e-10)
 
 
+def test_refined_pairs_are_sorted_with_their_vectors_moved_in_place(monkeypatch):
+    """The Rayleigh quotients may reorder members of a degenerate level: the pairs are
+    sorted together, v's columns permuted in place along the cycles (no n × nev copy)."""
+    import quantum.spectrum as qs
+
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        m = int(rng.integers(1, 12))
+        w = rng.permutation(m).astype(float)
+        monkeypatch.setattr(qs, "_rayleigh_quotients", lambda H, v, w=w: w.copy())
+        v = np.asfortranarray(rng.standard_normal((5, m)))
+        want = v[:, np.argsort(w)].copy()
+        k = int(rng.integers(1, m + 1))
+        ws, vs = qs._refined(None, v, k)
+        assert np.array_equal(ws, np.arange(k)) and np.array_equal(vs, want[:, :k])
+        assert np.shares_memory(vs, v)
+
+
 @pytest.mark.parametrize("n", [1, 2, 3, 7])
 def test_geodesic_sphere_counts_orientation_and_icosphere_vertices(n):
     g = geodesic_sphere(n)
@@ -267,6 +285,23 @@ def test_cli_runs_blas_on_one_thread_unless_the_user_chose(preset, expected):
     code = ("import os, sys; import quantum.cli; "
             "assert 'numpy' not in sys.modules; "
             "print(os.environ.get('OPENBLAS_NUM_THREADS', 'unset'))")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True).stdout.strip()
+    assert out == expected
+
+
+@pytest.mark.parametrize("preset, expected", [({}, "0 False"),
+                                              ({"NUMPY_MADVISE_HUGEPAGE": "1"}, "1 True")])
+def test_cli_gives_numpy_small_pages_unless_the_user_chose(preset, expected):
+    """The command line sets NUMPY_MADVISE_HUGEPAGE=0 before numpy loads (fresh huge pages
+    cost ~8× more per MB on this machine's VMs), unless the user set it."""
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
+    env.update(preset, PYTHONPATH=str(ROOT))
+    code = ("import os; import quantum.cli; import numpy as np; "
+            "print(os.environ['NUMPY_MADVISE_HUGEPAGE'], "
+            "np._core.multiarray._get_madvise_hugepage())")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, check=True).stdout.strip()
     assert out == expected

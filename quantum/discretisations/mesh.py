@@ -271,21 +271,28 @@ def geodesic_sphere(frequency: int, radius: float = 1.0) -> TriangleMesh:
 
 
 def _fans_per_vertex(mesh: TriangleMesh) -> np.ndarray:
-    """Number of separate fans of faces round each vertex (1 on a manifold)."""
+    """Number of separate fans of faces round each vertex (1 on a manifold).
+
+    Each outgoing halfedge links to the next one round its tail (across the previous
+    halfedge's twin), so a fan is a chain or a cycle of links. Labelling every halfedge with
+    the smallest index downstream, then upstream, by pointer doubling (log₂ of the valence
+    passes; a graph search took 6× longer) gives each fan one label: its smallest member.
+    """
     tail, twin = mesh.tails, mesh.twin
-    nv = mesh.n_vertices
     h = np.arange(len(tail))
     prev = 3 * (h // 3) + (h % 3 + 2) % 3
     nxt = twin[prev]                                 # −1 where the fan meets the boundary
-    # connect each outgoing halfedge to the next one round its tail; components = fans
-    import scipy.sparse as sps
-    from scipy.sparse.csgraph import connected_components
-
-    ok = nxt >= 0
-    adj = sps.coo_matrix((np.ones(ok.sum()), (h[ok], nxt[ok])), shape=(len(h), len(h)))
-    _, label = connected_components(adj, directed=False)
-    pairs = np.unique(tail.astype(np.int64) * len(h) + label)     # distinct (vertex, fan)
-    return np.bincount(pairs // len(h), minlength=nv)
+    linked = nxt >= 0
+    fwd = np.where(linked, nxt, h)                   # a chain's end points to itself
+    bwd = h.copy()
+    bwd[nxt[linked]] = h[linked]
+    passes = int(np.bincount(tail).max()).bit_length()
+    label = h
+    for step in (fwd, bwd):
+        for _ in range(passes):
+            label = np.minimum(label, label[step])
+            step = step[step]
+    return np.bincount(tail[label == h], minlength=mesh.n_vertices)
 
 
 def _row_keys(rows: np.ndarray, base: int) -> np.ndarray:

@@ -16,6 +16,7 @@ messages count from 0 in file order.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -32,19 +33,22 @@ def _read_obj_fast(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
     ``f i j k`` lines with positive indices, comments and blank lines, other records
     (vt, vn, o, g, s, usemtl, ...) ignored. None for anything else: the line-by-line reader
     then handles it and names the bad line. 25× faster on a 10⁶-vertex file."""
-    with open(path, encoding="utf-8", errors="replace") as fh:
+    with open(path, "rb") as fh:
         lines = fh.read().splitlines()
-    vs = [ln[2:] for ln in lines if ln.startswith("v ")]
-    fs = [ln[2:] for ln in lines if ln.startswith("f ")]
-    text_f = " ".join(fs)
-    if "/" in text_f or "#" in text_f or "-" in text_f or "#" in " ".join(vs):
+    vl = [ln[2:] for ln in lines if ln.startswith(b"v ")]
+    fl = [ln[2:] for ln in lines if ln.startswith(b"f ")]
+    nv, nf, vs, fs = len(vl), len(fl), b" ".join(vl), b" ".join(fl)
+    if b"/" in fs or b"#" in fs or b"-" in fs or b"#" in vs:
         return None
-    try:
-        V = np.array(" ".join(vs).split(), dtype=float)
-        F = np.array(text_f.split(), dtype=np.int64)
-    except ValueError:
-        return None
-    if V.size != 3 * len(vs) or F.size != 3 * len(fs) or (F.size and F.min() < 1):
+    with warnings.catch_warnings():
+        # np.fromstring stops at the first bad number with a DeprecationWarning
+        warnings.simplefilter("error")
+        try:
+            V = np.fromstring(vs, dtype=float, sep=" ")
+            F = np.fromstring(fs, dtype=np.int64, sep=" ")
+        except (ValueError, DeprecationWarning):
+            return None
+    if V.size != 3 * nv or F.size != 3 * nf or (F.size and F.min() < 1):
         return None
     return V.reshape(-1, 3), F.reshape(-1, 3) - 1
 
