@@ -278,14 +278,18 @@ def _orthonormal_block(W: np.ndarray, h: np.ndarray, Vb: np.ndarray,
     fresh random directions orthogonal to the basis in place of the (near) null columns: an
     invariant subspace was found.
     """
+    # BLAS on Fortran-ordered blocks: Xᴴ X without a conjugated copy, W R⁻¹ by trsm (numpy's
+    # W @ R⁻¹ returns C order, which every later BLAS call and the basis would copy back)
+    gemm, trsm = sla.blas.get_blas_funcs(("gemm", "trsm"), dtype=W.dtype)
+    adj = 2 if W.dtype.kind == "c" else 1
+    W = np.asfortranarray(W)
     try:
-        b = W.shape[1]
-        R1 = np.linalg.cholesky(W.conj().T @ W).conj().T
+        R1 = np.linalg.cholesky(gemm(1.0, W, W, trans_a=adj)).conj().T
         dR = np.abs(np.diag(R1))
         if dR.min() > max(1e-6 * dR.max(), 1e-12 * max(1.0, np.abs(h).max())):
-            Q = W @ sla.solve_triangular(R1, np.eye(b), check_finite=False)   # W R1⁻¹
-            R2 = np.linalg.cholesky(Q.conj().T @ Q).conj().T
-            Q = Q @ sla.solve_triangular(R2, np.eye(b), check_finite=False)
+            Q = trsm(1.0, R1, W, side=1, lower=0)                       # W R1⁻¹
+            R2 = np.linalg.cholesky(gemm(1.0, Q, Q, trans_a=adj)).conj().T
+            Q = trsm(1.0, R2, Q, side=1, lower=0, overwrite_b=True)
             return Q, R2 @ R1
     except np.linalg.LinAlgError:
         pass
