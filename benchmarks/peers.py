@@ -202,10 +202,16 @@ def child_main(argv: list[str]) -> int:
 # ----------------------------------------------------------------------------- parent
 
 def thread_env(mode: str) -> dict:
-    """The child's environment: BLAS/OpenMP pinned to one thread, or the library default."""
-    env = {k: v for k, v in os.environ.items() if k not in THREAD_VARS}
-    if mode == "1":
+    """The child's environment: BLAS/OpenMP pinned to one thread ("1"), or the library
+    default ("default"); "1-small-pages" also gives every tool numpy's small pages
+    (NUMPY_MADVISE_HUGEPAGE=0, which curvedspin's command line sets for itself), so that
+    the peers are measured with the same memory setting too."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in THREAD_VARS and k != "NUMPY_MADVISE_HUGEPAGE"}
+    if mode in ("1", "1-small-pages"):
         env.update({k: "1" for k in THREAD_VARS})
+    if mode == "1-small-pages":
+        env["NUMPY_MADVISE_HUGEPAGE"] = "0"
     return env
 
 
@@ -752,8 +758,9 @@ def main(argv: list[str] | None = None) -> int:
                    help=f"icosphere vertex counts (default {' '.join(map(str, DEFAULT_SIZES))})")
     p.add_argument("--reps", type=int, default=None, help="repetitions (default 3)")
     p.add_argument("--k", type=int, default=50, help="eigenpairs (default 50)")
-    p.add_argument("--threads", nargs="+", choices=("1", "default"), default=None,
-                   help="BLAS threading modes (default: 1 and default)")
+    p.add_argument("--threads", nargs="+", choices=("1", "default", "1-small-pages"),
+                   default=None, help="BLAS threading modes (default: 1 and default); "
+                   "1-small-pages: one thread and NUMPY_MADVISE_HUGEPAGE=0 for every tool")
     p.add_argument("--quick", action="store_true",
                    help="2,562 and 10,242 vertices, 1 repetition, single-threaded; writes to "
                    "benchmarks/results/quick")

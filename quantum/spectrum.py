@@ -18,8 +18,11 @@ Solver choice (measured on this machine, 2 cores, scipy 1.17; numbers in README,
   vectors resolves the exact degeneracies of symmetric meshes (icosahedral irreducible
   representations have dimension ≤ 6), which a single-vector Krylov method finds only through
   rounding; a multiplicity above the block size (8) could be missed. It is Hermitian for
-  complex H too, where scipy's eigsh falls back to ARPACK's non-Hermitian Arnoldi. Where the
-  time goes (s = 1, 40,962 vertices, 50 pairs, one core): ~290 solves in blocks of 8, ~45 %;
+  complex H too, where scipy's eigsh falls back to ARPACK's non-Hermitian Arnoldi. It runs
+  in the factor's own ordering (no permutation per solve) and keeps its memory to the basis:
+  Ritz vectors are formed inside it by row panels, the inertia's copy of U comes after the
+  iteration, on memory the basis has freed (s = 1, 40,962 vertices: peak RSS 339 MiB, was
+  412). Where the time goes there (50 pairs, one core): ~232 solves in blocks of 8, ~45 %;
   Gram–Schmidt against the basis, ~25 %; the rest restarts, Cholesky QR, scaling.
 * Given a Weyl estimate of the level spacing (``level_spacing``; :mod:`quantum.solve` passes
   2πħ²/(m·area)), the lanczos path first shifts into the spectrum, σ = 0.4 × the estimated
@@ -33,8 +36,10 @@ Solver choice (measured on this machine, 2 cores, scipy 1.17; numbers in README,
 * ``arpack``: the previous path (COLAMD SuperLU, scipy eigsh; non-Hermitian Arnoldi for
   complex H), kept as a reference. ``dense``: LAPACK on the full matrices (the automatic
   choice up to DENSE_LIMIT unknowns). ``slepc``: :mod:`quantum.slepc` (PETSc/SLEPc, MPI).
-* Every path ends with a Rayleigh–Ritz step on H and M, so eigenvectors come back exactly
-  M-orthonormal and degenerate clusters unmixed in the eigenbasis of the projected H.
+* The lanczos path's vectors are M-orthonormal to rounding by construction, so each level is
+  refined to its Rayleigh quotient in H (error O(r²), as a Rayleigh–Ritz step's, without its
+  n × nev temporaries); ARPACK's vectors get a Rayleigh–Ritz step on H and M (its complex
+  Arnoldi returns them orthonormal only to its tolerance, clusters possibly mixed).
 """
 
 from __future__ import annotations

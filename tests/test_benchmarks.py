@@ -84,6 +84,11 @@ def test_thread_env(peers, monkeypatch):
     one, default = peers.thread_env("1"), peers.thread_env("default")
     assert all(one[k] == "1" for k in peers.THREAD_VARS)
     assert not any(k in default for k in peers.THREAD_VARS)
+    monkeypatch.setenv("NUMPY_MADVISE_HUGEPAGE", "1")      # the peers get numpy's default...
+    assert "NUMPY_MADVISE_HUGEPAGE" not in peers.thread_env("1")
+    small = peers.thread_env("1-small-pages")              # ...or curvedspin's setting
+    assert small["NUMPY_MADVISE_HUGEPAGE"] == "0" and all(small[k] == "1"
+                                                          for k in peers.THREAD_VARS)
 
 
 def test_runner_parent_stays_light():
