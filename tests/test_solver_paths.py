@@ -277,17 +277,22 @@ def test_mesh_path_imports_neither_sympy_nor_matplotlib(tmp_path):
 def test_cli_runs_blas_on_one_thread_unless_the_user_chose(preset, expected):
     """The command line sets OPENBLAS_NUM_THREADS=1 before numpy loads, unless a threading
     was chosen (any of OPENBLAS_/GOTO_/OMP_NUM_THREADS)."""
-    import os
-
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")}
-    env.update(preset, PYTHONPATH=str(ROOT))
     code = ("import os, sys; import quantum.cli; "
             "assert 'numpy' not in sys.modules; "
             "print(os.environ.get('OPENBLAS_NUM_THREADS', 'unset'))")
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                         text=True, check=True).stdout.strip()
-    assert out == expected
+    drop = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+    assert _after_importing_the_cli(code, drop, preset) == expected
+
+
+def _after_importing_the_cli(code: str, drop: tuple[str, ...], preset: dict) -> str:
+    """What ``code`` prints in a fresh interpreter whose environment lacks ``drop`` and has
+    ``preset``: the command line's settings must be made before numpy loads."""
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k not in drop}
+    env.update(preset, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                          text=True, check=True).stdout.strip()
 
 
 @pytest.mark.parametrize("preset, expected", [({}, "0 False"),
@@ -295,16 +300,10 @@ def test_cli_runs_blas_on_one_thread_unless_the_user_chose(preset, expected):
 def test_cli_gives_numpy_small_pages_unless_the_user_chose(preset, expected):
     """The command line sets NUMPY_MADVISE_HUGEPAGE=0 before numpy loads (fresh huge pages
     cost ~8× more per MB on this machine's VMs), unless the user set it."""
-    import os
-
-    env = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
-    env.update(preset, PYTHONPATH=str(ROOT))
     code = ("import os; import quantum.cli; import numpy as np; "
             "print(os.environ['NUMPY_MADVISE_HUGEPAGE'], "
             "np._core.multiarray._get_madvise_hugepage())")
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                         text=True, check=True).stdout.strip()
-    assert out == expected
+    assert _after_importing_the_cli(code, ("NUMPY_MADVISE_HUGEPAGE",), preset) == expected
 
 
 def test_one_blas_thread_limits_numpys_and_scipys_blas():
