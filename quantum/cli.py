@@ -24,7 +24,7 @@ if not any(v in os.environ for v in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS",
 # Small pages for numpy's arrays unless the user chose (numpy reads this at import): numpy
 # asks the kernel for transparent huge pages on large arrays, and on these VMs a fresh huge
 # page costs ~3.7 ms/MB against ~0.45 ms/MB for small pages (the host backs freed 2 MB blocks
-# lazily); that was 0.6 s of a 4.8 s mesh solve (README, "Benchmarks").
+# lazily); that was 0.6 s of a 4.8 s mesh solve (README, "Performance").
 os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
 
 from classical.errors import CurvedspinError  # noqa: E402 — after the BLAS setting

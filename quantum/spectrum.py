@@ -275,6 +275,12 @@ def _rayleigh_ritz(H: sps.spmatrix, M: sps.spmatrix, v: np.ndarray
     return wr, v @ c
 
 
+def _adjoint(dtype: np.dtype) -> int:
+    """BLAS gemm's ``trans_a`` for op(X) = Xᴴ: 2 (conjugate transpose) for complex, 1
+    (transpose) for real; Xᴴ W then needs no conjugated copy of X."""
+    return 2 if np.dtype(dtype).kind == "c" else 1
+
+
 def _orthonormal_block(W: np.ndarray, h: np.ndarray, Vb: np.ndarray,
                        rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """W = QR with Q orthonormal (and orthogonal to the basis Vb, as W already is).
@@ -288,7 +294,7 @@ def _orthonormal_block(W: np.ndarray, h: np.ndarray, Vb: np.ndarray,
     # BLAS on Fortran-ordered blocks: Xᴴ X without a conjugated copy, W R⁻¹ by trsm (numpy's
     # W @ R⁻¹ returns C order, which every later BLAS call and the basis would copy back)
     gemm, trsm = sla.blas.get_blas_funcs(("gemm", "trsm"), dtype=W.dtype)
-    adj = 2 if W.dtype.kind == "c" else 1
+    adj = _adjoint(W.dtype)
     W = np.asfortranarray(W)
     try:
         R1 = np.linalg.cholesky(gemm(1.0, W, W, trans_a=adj)).conj().T
@@ -348,7 +354,7 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
         X = X + 1j * rng.standard_normal((n, b))
     # BLAS directly: Vᴴ W without a conjugated copy of the basis, in-place updates of W
     gemm = sla.blas.get_blas_funcs("gemm", dtype=dtype)
-    adj = 2 if dtype.kind == "c" else 1        # op(V) = Vᴴ (Vᵀ when real)
+    adj = _adjoint(dtype)
     V = np.empty((n, m + b), dtype=dtype, order="F")
     V[:, :b] = np.linalg.qr(X)[0]
     T = np.zeros((m + b, m), dtype=dtype)
