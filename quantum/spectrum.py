@@ -318,16 +318,55 @@ def _orthonormal_block(W: np.ndarray, h: np.ndarray, Vb: np.ndarray,
     return Q, R
 
 
+# ‖c‖ above which a settled block is renormalised (below, Q'ᴴQ' = I − cᴴc is I to rounding;
+# measured ‖c‖ ≤ 1e-8 on the icospheres)
+SETTLE_RENORMALISE = 1e-8
+
+
+def _settle(V: np.ndarray, T: np.ndarray, old: int, b: int, gemm, adj: int,
+            h: np.ndarray | None = None) -> None:
+    """Orthogonalise the pending block Q = V[:, old:old + b] against V[:, :old], keeping the
+    recurrence A⁻¹V = VT exact; with ``h``, also the new block W = V[:, old + b:old + 2b]
+    that the solve made from Q, whose coefficients h it completes (one read of V[:, :old]
+    for both).
+
+    Q had the local pass only, so Q = Q' + V_o c with c = V_oᴴQ small. Every column that
+    produced Q then reads A⁻¹v_j = V_o(T_oj + c T_qj) + Q' T_qj, and W = A⁻¹Q gives
+    A⁻¹Q' = W − V T[:, :old] c. Q' is orthonormal to O(‖c‖²); beyond ‖c‖ = SETTLE_RENORMALISE it is
+    renormalised (Q'' = Q' S⁻¹, SᴴS = I − cᴴc) and the rows and columns of T follow.
+    """
+    Vo = V[:, :old]
+    Z = V[:, old:old + (b if h is None else 2 * b)]
+    C = gemm(1.0, Vo, Z, trans_a=adj)
+    gemm(-1.0, Vo, C, beta=1.0, c=Z, overwrite_c=True)
+    c = C[:, :b]
+    T[:old, :old] += c @ T[old:old + b, :old]
+    if h is not None:
+        h[:old] += C[:, b:] + c @ h[old:old + b]
+        h -= T[:old + b, :old] @ c
+    if np.linalg.norm(c) > SETTLE_RENORMALISE:
+        S = np.linalg.cholesky(np.eye(b) - c.conj().T @ c).conj().T
+        trsm = sla.blas.get_blas_funcs("trsm", dtype=V.dtype)
+        V[:, old:old + b] = trsm(1.0, S, V[:, old:old + b], side=1, lower=0)
+        T[old:old + b, :old] = S @ T[old:old + b, :old]
+        if h is not None:
+            h[old:old + b] = S @ h[old:old + b]
+            h[:] = sla.solve_triangular(S, h.T, trans="T", lower=False).T
+            W = V[:, old + b:old + 2 * b]
+            W[:] = trsm(1.0, S, W, side=1, lower=0)
+
+
 def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8,
                   tol: float = 1e-10, max_restarts: int = 100, seed: int = 20261212,
-                  info: dict | None = None, basis_factor: float = 2.0
+                  info: dict | None = None, basis_factor: float = 2.0, pair: bool = True
                   ) -> tuple[np.ndarray, np.ndarray]:
     """The nev eigenpairs of largest |θ| of the Hermitian T = D A⁻¹ D (D = M^{1/2} diagonal):
     the λ nearest σ, all of them above σ when σ lies below the spectrum.
 
     Thick-restart block Lanczos (Krylov–Schur form) with full re-orthogonalisation (the
     recurrence's own blocks, then one classical Gram–Schmidt pass over the whole basis, a
-    second where the DGKS criterion asks): a basis of up to m ≈ 2·nev vectors is grown
+    second where the DGKS criterion asks; with ``pair``, the whole-basis pass runs every
+    other step on two blocks at once, :func:`_settle`): a basis of up to m ≈ 2·nev vectors is grown
     ``block`` vectors at a time; after Rayleigh–Ritz on the projected matrix its nev + block
     best Ritz vectors and the residual block are kept. Converged when every wanted Ritz pair has
     ‖T y − θ y‖ ≤ tol·|θ| (tested after every block once the basis holds nev + 2 blocks, so
@@ -388,42 +427,81 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
         theta, S = theta[order], S[:, order]
         return theta, S, np.linalg.norm(T[c:c + b, c - b:c] @ S[c - b:c, :nev], axis=0)
 
+    pending = False        # the newest block has had the recurrence's local pass only
+
+    def flush() -> None:
+        """Orthogonalise a pending newest block against the basis before it (see below)."""
+        nonlocal pending
+        if pending:
+            _settle(V, T, cols - b, b, gemm, adj)
+            pending = False
+
     for restart in range(max_restarts + 1):
         info["restarts"] = restart
         while cols <= m:
-            W = op.solve_ordered(d[:, None] * V[:, cols - b:cols])     # Fortran order
+            # the new block is built in its place in the basis: next to the newest block, as
+            # the paired pass below needs
+            W = V[:, cols:cols + b]
+            W[:] = op.solve_ordered(d[:, None] * V[:, cols - b:cols])
             W *= d[:, None]
             info["solves"] += b
             # pass 1: the recurrence couples the new block only to the last two blocks (to
-            # every kept Ritz vector right after a restart), so project those out first;
-            # pass 2 over the whole basis restores orthogonality to rounding (it removes
-            # what pass 1 left, which is small, so one pass suffices unless it cancels
-            # much: the DGKS criterion, η = 1/√2, then asks for one more)
+            # every kept Ritz vector right after a restart), so project those out first
             lo = 0 if cols - b == arrow else cols - 2 * b
             h = np.zeros((cols, b), dtype=dtype, order="F")
             h[lo:] = gemm(1.0, V[:, lo:cols], W, trans_a=adj)
-            W = gemm(-1.0, V[:, lo:cols], h[lo:], beta=1.0, c=W, overwrite_c=True)
-            Vb = V[:, :cols]
-            for _pass in range(2):
+            gemm(-1.0, V[:, lo:cols], h[lo:], beta=1.0, c=W, overwrite_c=True)
+            # pass 2 over the whole basis restores orthogonality to rounding (it removes what
+            # pass 1 left, which is small, so one pass suffices unless it cancels much: the
+            # DGKS criterion, η = 1/√2, then asks for one more). It runs on every other step
+            # only, for two blocks at once: the newest block, left pending a step, and the new
+            # one, one read of the basis for both (BLAS gemm on 16 columns costs ~1.1× of 8
+            # here: the pass is not memory-bound); _settle keeps the recurrence exact
+            if pending:
+                old = cols - b
                 before = _column_norms(W)
-                h2 = gemm(1.0, Vb, W, trans_a=adj)
-                W = gemm(-1.0, Vb, h2, beta=1.0, c=W, overwrite_c=True)
-                h += h2
-                if np.all(_column_norms(W) >= 0.7071 * before):
-                    break
-                info["extra_passes"] = info.get("extra_passes", 0) + 1
-            Q, R = _orthonormal_block(W, h, Vb, rng)
+                _settle(V, T, old, b, gemm, adj, h=h)
+                # and W against the settled block (pass 1's rounding along it)
+                h3 = gemm(1.0, V[:, old:cols], W, trans_a=adj)
+                gemm(-1.0, V[:, old:cols], h3, beta=1.0, c=W, overwrite_c=True)
+                h[old:] += h3
+                pending = False
+                Vb = V[:, :cols]
+                if not np.all(_column_norms(W) >= 0.7071 * before):
+                    info["extra_passes"] = info.get("extra_passes", 0) + 1
+                    h2 = gemm(1.0, Vb, W, trans_a=adj)
+                    gemm(-1.0, Vb, h2, beta=1.0, c=W, overwrite_c=True)
+                    h += h2
+            elif pair:
+                pending = True
+            else:
+                Vb = V[:, :cols]
+                for _pass in range(2):
+                    before = _column_norms(W)
+                    h2 = gemm(1.0, Vb, W, trans_a=adj)
+                    gemm(-1.0, Vb, h2, beta=1.0, c=W, overwrite_c=True)
+                    h += h2
+                    if np.all(_column_norms(W) >= 0.7071 * before):
+                        break
+                    info["extra_passes"] = info.get("extra_passes", 0) + 1
+            Q, R = _orthonormal_block(W, h, V[:, :cols], rng)
             T[:cols, cols - b:cols] = h
             T[cols:cols + b, cols - b:cols] = R
-            V[:, cols:cols + b] = Q
+            W[:] = Q
             cols += b
             # converged before the basis is full? (an eigh of T, ~1 % of a block step,
             # saves up to a cycle of solves)
             if nev + 2 * b <= cols - b < m:
                 theta, S, resid = ritz(cols - b)
                 if np.all(resid <= tol * np.abs(theta[:nev])):
+                    if pending:                 # settle the residual block, check again
+                        flush()
+                        theta, S, resid = ritz(cols - b)
+                        if not np.all(resid <= tol * np.abs(theta[:nev])):
+                            continue
                     info["early_exit"] = cols - b
                     return converged(cols - b, theta, S)
+        flush()
         cols -= b                              # basis V[:, :cols]; residual block after it
         theta, S, resid = ritz(cols)
         # relative to ‖T‖ = θ_max, as the rounding floor of the restarts is (a residual

@@ -166,6 +166,34 @@ def test_block_lanczos_meets_its_residual_test_for_every_pair(ico4, s):
     assert info["solves"] % info["block"] == 0
 
 
+@pytest.mark.parametrize("renormalise", [1e-8, 0.0])
+def test_paired_reorthogonalisation_matches_a_full_pass_every_step(ico4, monkeypatch,
+                                                                   renormalise):
+    """The full Gram–Schmidt pass runs every other step on two blocks (the pending one and
+    the new one): the same pairs as a full pass on every step, to rounding, and a basis as
+    orthonormal. With the threshold at 0 every settled block is renormalised (that branch
+    is otherwise rare), which must change nothing either."""
+    import quantum.spectrum as qs
+
+    monkeypatch.setattr(qs, "SETTLE_RENORMALISE", renormalise)
+    H, M = assemble(ico4, 1)
+    op = ShiftInvert(H, M, 12.4, ico4.xyz)                  # inside the spectrum
+    mass = M.diagonal().real
+    out = {}
+    for pair in (False, True):
+        info: dict = {}
+        out[pair] = block_lanczos(op, mass, 40, tol=1e-9, info=info, pair=pair)
+        theta, x = out[pair]
+        # M-orthonormal to rounding: measured ≤ 8e-15 either way
+        assert np.abs(x.conj().T @ (mass[:, None] * x) - np.eye(40)).max() < 1e-13
+    (t0, x0), (t1, x1) = out[False], out[True]
+    assert np.max(np.abs(1 / t1 - 1 / t0)) < 1e-11 * np.max(np.abs(1 / t0))
+    # the same eigenspaces: x1 = x0 U within each level, over the 27 pairs of l = 3, 4, 5
+    # (the 40 levels nearest σ run from l = 3 into l = 6, whose sub-levels the cut splits)
+    P = x0[:, :27].conj().T @ (mass[:, None] * x1[:, :27])
+    assert np.allclose(np.linalg.svd(P, compute_uv=False), 1.0, atol=1e-8)
+
+
 def test_block_lanczos_refills_a_block_when_the_krylov_space_closes():
     """Three 8-fold levels and one 376-fold one: the Krylov space of an 8-vector block closes
     after 32 directions, before the 20 lowest pairs pass the convergence test (which needs
