@@ -14,13 +14,19 @@ import os
 import sys
 from collections.abc import Sequence
 
+from .threads import THREADS_ENV, available_cores  # no numpy: before the BLAS setting
+
 # One BLAS thread unless the user chose a threading (set before numpy is first imported): the
 # solvers pin BLAS to one thread anyway (threaded OpenBLAS made SuperLU up to 28× slower on a
 # busy 2-core machine), and left unset OpenBLAS starts worker threads and buffers that cost
 # ~0.4 s of a 5 s mesh solve here (fresh memory is expensive on these VMs).
+# The solvers' own threads (block Lanczos's split solves and Gram–Schmidt) then come from
+# CURVEDSPIN_THREADS, set here to the cores available: a threading the user chose instead
+# (e.g. OPENBLAS_NUM_THREADS=1) is their budget (quantum.threads.thread_budget).
 if not any(v in os.environ for v in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS",
                                      "OMP_NUM_THREADS")):
     os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    os.environ.setdefault(THREADS_ENV, str(available_cores()))
 # Small pages for numpy's arrays unless the user chose (numpy reads this at import): numpy
 # asks the kernel for transparent huge pages on large arrays, and on these VMs a fresh huge
 # page costs ~3.7 ms/MB against ~0.45 ms/MB for small pages (the host backs freed 2 MB blocks

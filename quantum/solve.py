@@ -118,7 +118,7 @@ def solve_spectrum(surface: str | Manifold | RevolutionProfile = "sphere", *,
                    mass: float = 1.0, spin_structure: str | None = None,
                    mesh: str | Path | None = None,
                    group_rtol: float | None = None, solver: str = "auto",
-                   memory_report=None) -> SpectrumResult:
+                   memory_report=None, threads: int | None = None) -> SpectrumResult:
     """The k lowest levels of Ĥ = (ħ²/2m) D*D for spin weight s.
 
     ``surface`` is a catalogue name (parameters in ``params``), a Manifold, or a numeric
@@ -131,12 +131,15 @@ def solve_spectrum(surface: str | Manifold | RevolutionProfile = "sphere", *,
     one. ``solver`` picks the sparse eigen-solver of grid and mesh (auto, lanczos, arpack,
     dense, slepc: see :mod:`quantum.spectrum`); ``memory_report``, a callable, receives a
     one-line memory estimate before a large solve (see
-    :func:`quantum.discretisations.check_fits`).
+    :func:`quantum.discretisations.check_fits`); ``threads``, the block Lanczos threads
+    (default :func:`quantum.threads.thread_budget`).
     """
     s = parse_spin(spin)
     k = _check_positive_int("k", k)
     if resolution is not None:
         resolution = _check_positive_int("resolution", resolution)
+    if threads is not None:
+        threads = _check_positive_int("threads", threads)
     if not (math.isfinite(hbar) and math.isfinite(mass) and hbar > 0 and mass > 0):
         raise CurvedspinError("hbar and mass must be positive numbers")
     t0 = time.perf_counter()
@@ -157,7 +160,7 @@ def solve_spectrum(surface: str | Manifold | RevolutionProfile = "sphere", *,
         res = _solve_axisym(manifold, s, k, resolution, hbar, mass, spin_structure, t0)
     else:
         res = _solve_bundle(manifold, mesh, meth, s, k, resolution, hbar, mass,
-                            spin_structure, t0, solver, memory_report)
+                            spin_structure, t0, solver, memory_report, threads)
     res.surface, res.params = name, values
     rtol = GROUP_RTOL[meth] if group_rtol is None else group_rtol
     res.multiplets = group_multiplets(res.eigenvalues, rtol)
@@ -170,7 +173,7 @@ def solve_spectrum(surface: str | Manifold | RevolutionProfile = "sphere", *,
 def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: str,
                   s: Fraction, k: int, resolution: int | None, hbar: float, mass: float,
                   spin_structure: str | None, t0: float, solver: str = "auto",
-                  memory_report=None) -> SpectrumResult:
+                  memory_report=None, threads: int | None = None) -> SpectrumResult:
     from .bundle import assemble
     from .discretisations.mesh import mesh_bundle, total_holonomy
 
@@ -217,7 +220,7 @@ def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: st
     # into the spectrum (checked there by the factorisation's inertia)
     spacing = 2 * math.pi * hbar**2 / (mass * float(np.sum(bundle.mass[free])))
     w, v = lowest_eigenpairs(H, M, k, solver=solver, coords=bundle.xyz[free],
-                             level_spacing=spacing, info=solve_info)
+                             level_spacing=spacing, threads=threads, info=solve_info)
     t2 = time.perf_counter()
     for key in ("factor_s", "iterate_s", "rayleigh_ritz_s"):
         if key in solve_info:

@@ -44,6 +44,7 @@ Solver choice (measured on this machine, 2 cores, scipy 1.17; numbers in README,
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,7 +54,7 @@ import scipy.sparse.linalg as spla
 
 from classical.errors import CurvedspinError
 
-from .threads import one_blas_thread
+from .threads import one_blas_thread, thread_budget
 
 __all__ = ["Multiplet", "lowest_eigenpairs", "group_multiplets", "default_shift",
            "block_lanczos", "nested_dissection", "fill_reducing_order", "ShiftInvert",
@@ -256,6 +257,83 @@ def _column_norms(W: np.ndarray) -> np.ndarray:
     return np.linalg.norm(W, axis=0)
 
 
+class _Products:
+    """The tall products of block Lanczos on its n-row basis: Aᴴ B, A X and C −= A X (A, B,
+    C with n rows, X small), and V[:, :p] ← V[:, :c] S.
+
+    On one thread, BLAS gemm on the Fortran-ordered operands: Aᴴ B without a conjugated copy
+    of A, C updated in place. On more, the rows split across a thread pool and numpy's matmul
+    does each part, as it releases the GIL (scipy's BLAS wrappers do not: two threads were
+    slower than one) and each part keeps one BLAS thread, so no BLAS worker spins beside the
+    split SuperLU solves (it did, with BLAS threads here: solves 40 % slower). Measured at
+    40,962 × 90 × 16 on 2 cores: Aᴴ B 1.9×, C −= A X 1.6× faster than one thread's gemm.
+    """
+
+    def __init__(self, n: int, dtype: np.dtype, pool: ThreadPoolExecutor | None,
+                 parts: int = 1) -> None:
+        self.dtype = np.dtype(dtype)
+        self.gemm = sla.blas.get_blas_funcs("gemm", dtype=self.dtype)
+        self.adj = _adjoint(self.dtype)
+        self.pool = pool if parts > 1 else None
+        bounds = np.linspace(0, n, parts + 1).astype(int)
+        self.rows = [slice(int(a), int(z)) for a, z in zip(bounds[:-1], bounds[1:], strict=True)]
+        self._scratch: dict[int, np.ndarray] = {}
+
+    def _each(self, f) -> list:
+        return [x.result() for x in [self.pool.submit(f, r) for r in self.rows]]
+
+    def _buffer(self, k: int) -> np.ndarray:
+        if k not in self._scratch:
+            self._scratch[k] = np.empty((self.rows[-1].stop, k), dtype=self.dtype, order="F")
+        return self._scratch[k]
+
+    def adj_mul(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """Aᴴ B (small, Fortran order)."""
+        if self.pool is None:
+            return self.gemm(1.0, A, B, trans_a=self.adj)
+        # (Bᴴ A)ᴴ: numpy conjugates only the thin B's rows, never A's
+        return np.asfortranarray(sum(self._each(lambda r: (B[r].conj().T @ A[r]).conj().T)))
+
+    def mul(self, A: np.ndarray, X: np.ndarray) -> np.ndarray:
+        """A X (n rows, Fortran order)."""
+        if self.pool is None:
+            return self.gemm(1.0, A, X)
+        out = np.empty((A.shape[0], X.shape[1]), dtype=self.dtype, order="F")
+        self._each(lambda r: np.matmul(A[r], X, out=out[r]))
+        return out
+
+    def sub_mul(self, A: np.ndarray, X: np.ndarray, C: np.ndarray) -> None:
+        """C −= A X in place (C Fortran-ordered, e.g. columns of the basis)."""
+        if self.pool is None:
+            self.gemm(-1.0, A, X, beta=1.0, c=C, overwrite_c=True)
+            return
+        tmp = self._buffer(C.shape[1])
+
+        def part(r: slice) -> None:
+            np.matmul(A[r], X, out=tmp[r])
+            C[r] -= tmp[r]
+
+        self._each(part)
+
+    def panel_product(self, V: np.ndarray, c: int, S: np.ndarray, rows: int = 1024) -> None:
+        """V[:, :p] ← V[:, :c] S in place (S is c × p, p ≤ c): :func:`_panel_product`, each
+        thread on its own rows."""
+        if self.pool is None:
+            _panel_product(V, c, S, rows)
+            return
+        S = np.ascontiguousarray(S)
+        p = S.shape[1]
+
+        def part(r: slice) -> None:
+            buf = np.empty((rows, p), dtype=self.dtype, order="F")
+            for i in range(r.start, r.stop, rows):
+                j = min(i + rows, r.stop)
+                np.matmul(V[i:j, :c], S, out=buf[:j - i])
+                V[i:j, :p] = buf[:j - i]
+
+        self._each(part)
+
+
 def _panel_product(V: np.ndarray, c: int, S: np.ndarray, rows: int = 1024) -> None:
     """V[:, :p] ← V[:, :c] S in place (S is c × p, p ≤ c), by row panels: no n × p
     temporary, and panels that stay in cache (1,024 rows by BLAS: 20 % faster than 4,096
@@ -282,7 +360,8 @@ def _adjoint(dtype: np.dtype) -> int:
 
 
 def _orthonormal_block(W: np.ndarray, h: np.ndarray, Vb: np.ndarray,
-                       rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+                       rng: np.random.Generator, prod: _Products | None = None
+                       ) -> tuple[np.ndarray, np.ndarray]:
     """W = QR with Q orthonormal (and orthogonal to the basis Vb, as W already is).
 
     Cholesky QR twice (two n×b Gram matrices: BLAS-3, a few times cheaper than Householder
@@ -291,18 +370,23 @@ def _orthonormal_block(W: np.ndarray, h: np.ndarray, Vb: np.ndarray,
     fresh random directions orthogonal to the basis in place of the (near) null columns: an
     invariant subspace was found.
     """
-    # BLAS on Fortran-ordered blocks: Xᴴ X without a conjugated copy, W R⁻¹ by trsm (numpy's
-    # W @ R⁻¹ returns C order, which every later BLAS call and the basis would copy back)
-    gemm, trsm = sla.blas.get_blas_funcs(("gemm", "trsm"), dtype=W.dtype)
-    adj = _adjoint(W.dtype)
+    # BLAS on Fortran-ordered blocks: Xᴴ X without a conjugated copy, W R⁻¹ by gemm with the
+    # b × b inverse (numpy's W @ R⁻¹ returns C order, which every later BLAS call and the
+    # basis would copy back; trsm took 1.9 ms against gemm's 1.1 at 40,962 × 8 here). The
+    # inverse's error, κ(R)·ε, is that of the triangular solve, and the second pass removes it
+    prod = _Products(W.shape[0], W.dtype, None) if prod is None else prod
     W = np.asfortranarray(W)
+
+    def inverse(R: np.ndarray) -> np.ndarray:
+        return np.asfortranarray(sla.solve_triangular(R, np.eye(len(R), dtype=R.dtype)))
+
     try:
-        R1 = np.linalg.cholesky(gemm(1.0, W, W, trans_a=adj)).conj().T
+        R1 = np.linalg.cholesky(prod.adj_mul(W, W)).conj().T
         dR = np.abs(np.diag(R1))
         if dR.min() > max(1e-6 * dR.max(), 1e-12 * max(1.0, np.abs(h).max())):
-            Q = trsm(1.0, R1, W, side=1, lower=0)                       # W R1⁻¹
-            R2 = np.linalg.cholesky(gemm(1.0, Q, Q, trans_a=adj)).conj().T
-            Q = trsm(1.0, R2, Q, side=1, lower=0, overwrite_b=True)
+            Q = prod.mul(W, inverse(R1))                                # W R1⁻¹
+            R2 = np.linalg.cholesky(prod.adj_mul(Q, Q)).conj().T
+            Q = prod.mul(Q, inverse(R2))
             return Q, R2 @ R1
     except np.linalg.LinAlgError:
         pass
@@ -323,7 +407,7 @@ def _orthonormal_block(W: np.ndarray, h: np.ndarray, Vb: np.ndarray,
 SETTLE_RENORMALISE = 1e-8
 
 
-def _settle(V: np.ndarray, T: np.ndarray, old: int, b: int, gemm, adj: int,
+def _settle(V: np.ndarray, T: np.ndarray, old: int, b: int, prod: _Products,
             h: np.ndarray | None = None) -> None:
     """Orthogonalise the pending block Q = V[:, old:old + b] against V[:, :old], keeping the
     recurrence A⁻¹V = VT exact; with ``h``, also the new block W = V[:, old + b:old + 2b]
@@ -337,8 +421,8 @@ def _settle(V: np.ndarray, T: np.ndarray, old: int, b: int, gemm, adj: int,
     """
     Vo = V[:, :old]
     Z = V[:, old:old + (b if h is None else 2 * b)]
-    C = gemm(1.0, Vo, Z, trans_a=adj)
-    gemm(-1.0, Vo, C, beta=1.0, c=Z, overwrite_c=True)
+    C = prod.adj_mul(Vo, Z)
+    prod.sub_mul(Vo, C, Z)
     c = C[:, :b]
     T[:old, :old] += c @ T[old:old + b, :old]
     if h is not None:
@@ -358,7 +442,8 @@ def _settle(V: np.ndarray, T: np.ndarray, old: int, b: int, gemm, adj: int,
 
 def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8,
                   tol: float = 1e-10, max_restarts: int = 100, seed: int = 20261212,
-                  info: dict | None = None, basis_factor: float = 2.0, pair: bool = True
+                  info: dict | None = None, basis_factor: float = 2.0, pair: bool = True,
+                  threads: int = 1
                   ) -> tuple[np.ndarray, np.ndarray]:
     """The nev eigenpairs of largest |θ| of the Hermitian T = D A⁻¹ D (D = M^{1/2} diagonal):
     the λ nearest σ, all of them above σ when σ lies below the spectrum.
@@ -391,23 +476,39 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
     X = rng.standard_normal((n, b))
     if dtype.kind == "c":
         X = X + 1j * rng.standard_normal((n, b))
-    # BLAS directly: Vᴴ W without a conjugated copy of the basis, in-place updates of W
-    gemm = sla.blas.get_blas_funcs("gemm", dtype=dtype)
-    adj = _adjoint(dtype)
     V = np.empty((n, m + b), dtype=dtype, order="F")
     V[:, :b] = np.linalg.qr(X)[0]
     T = np.zeros((m + b, m), dtype=dtype)
     cols = b                                   # basis vectors so far; the last block is open
     arrow = 0                                  # kept Ritz vectors after a restart
     info = {} if info is None else info
-    info.update(block=b, basis=m, solves=0, restarts=0)
+    info.update(block=b, basis=m, solves=0, restarts=0, threads=threads)
+    # threads: the block's solves split by columns across Python threads (SuperLU releases
+    # the GIL; each keeps one BLAS thread: 1.25–1.4× faster on 2 cores at 40,962 vertices),
+    # the basis products by rows (_Products)
+    parts = np.array_split(np.arange(b), max(1, min(threads, b)))
+    pool = ThreadPoolExecutor(threads) if threads > 1 else None
+    prod = _Products(n, dtype, pool, threads)
+
+    def block_solve(W: np.ndarray, lo: int) -> None:
+        """W = D A⁻¹ D V[:, lo:lo + b], in place (W is Fortran-ordered)."""
+        def part(j: np.ndarray) -> None:
+            cs = slice(lo + j[0], lo + j[-1] + 1)
+            W[:, j[0]:j[-1] + 1] = op.solve_ordered(d[:, None] * V[:, cs])
+
+        if pool is None:
+            part(parts[0])
+        else:
+            for f in [pool.submit(part, j) for j in parts]:
+                f.result()
+        W *= d[:, None]
     history: list[float] = []
 
     def converged(c: int, theta: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The nev wanted pairs from the basis V[:, :c], by ascending λ: θ and x = D⁻¹ V S
         (formed in V, then copied out in the original ordering)."""
         order = np.argsort(1.0 / theta[:nev], kind="stable")
-        _panel_product(V, c, S[:, order])
+        prod.panel_product(V, c, S[:, order])
         x = V[:, :nev]
         x /= d[:, None]
         if perm is None:
@@ -433,114 +534,121 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
         """Orthogonalise a pending newest block against the basis before it (see below)."""
         nonlocal pending
         if pending:
-            _settle(V, T, cols - b, b, gemm, adj)
+            _settle(V, T, cols - b, b, prod)
             pending = False
 
-    for restart in range(max_restarts + 1):
-        info["restarts"] = restart
-        while cols <= m:
-            # the new block is built in its place in the basis: next to the newest block, as
-            # the paired pass below needs
-            W = V[:, cols:cols + b]
-            W[:] = op.solve_ordered(d[:, None] * V[:, cols - b:cols])
-            W *= d[:, None]
-            info["solves"] += b
-            # pass 1: the recurrence couples the new block only to the last two blocks (to
-            # every kept Ritz vector right after a restart), so project those out first
-            lo = 0 if cols - b == arrow else cols - 2 * b
-            h = np.zeros((cols, b), dtype=dtype, order="F")
-            h[lo:] = gemm(1.0, V[:, lo:cols], W, trans_a=adj)
-            gemm(-1.0, V[:, lo:cols], h[lo:], beta=1.0, c=W, overwrite_c=True)
-            # pass 2 over the whole basis restores orthogonality to rounding (it removes what
-            # pass 1 left, which is small, so one pass suffices unless it cancels much: the
-            # DGKS criterion, η = 1/√2, then asks for one more). It runs on every other step
-            # only, for two blocks at once: the newest block, left pending a step, and the new
-            # one, one read of the basis for both (BLAS gemm on 16 columns costs ~1.1× of 8
-            # here: the pass is not memory-bound); _settle keeps the recurrence exact
-            if pending:
-                old = cols - b
-                before = _column_norms(W)
-                _settle(V, T, old, b, gemm, adj, h=h)
-                # and W against the settled block (pass 1's rounding along it)
-                h3 = gemm(1.0, V[:, old:cols], W, trans_a=adj)
-                gemm(-1.0, V[:, old:cols], h3, beta=1.0, c=W, overwrite_c=True)
-                h[old:] += h3
-                pending = False
-                Vb = V[:, :cols]
-                if not np.all(_column_norms(W) >= 0.7071 * before):
-                    info["extra_passes"] = info.get("extra_passes", 0) + 1
-                    h2 = gemm(1.0, Vb, W, trans_a=adj)
-                    gemm(-1.0, Vb, h2, beta=1.0, c=W, overwrite_c=True)
-                    h += h2
-            elif pair:
-                pending = True
-            else:
-                Vb = V[:, :cols]
-                for _pass in range(2):
-                    before = _column_norms(W)
-                    h2 = gemm(1.0, Vb, W, trans_a=adj)
-                    gemm(-1.0, Vb, h2, beta=1.0, c=W, overwrite_c=True)
-                    h += h2
-                    if np.all(_column_norms(W) >= 0.7071 * before):
-                        break
-                    info["extra_passes"] = info.get("extra_passes", 0) + 1
-            Q, R = _orthonormal_block(W, h, V[:, :cols], rng)
-            T[:cols, cols - b:cols] = h
-            T[cols:cols + b, cols - b:cols] = R
-            W[:] = Q
-            cols += b
-            # converged before the basis is full? (an eigh of T, ~1 % of a block step,
-            # saves up to a cycle of solves)
-            if nev + 2 * b <= cols - b < m:
-                theta, S, resid = ritz(cols - b)
-                if np.all(resid <= tol * np.abs(theta[:nev])):
-                    if pending:                 # settle the residual block, check again
-                        flush()
-                        theta, S, resid = ritz(cols - b)
-                        if not np.all(resid <= tol * np.abs(theta[:nev])):
-                            continue
-                    info["early_exit"] = cols - b
-                    return converged(cols - b, theta, S)
-        flush()
-        cols -= b                              # basis V[:, :cols]; residual block after it
-        theta, S, resid = ritz(cols)
-        # relative to ‖T‖ = θ_max, as the rounding floor of the restarts is (a residual
-        # relative to each θ_i stalls near 1e-8 for the smallest θ on fine grids)
-        worst = float(np.max(resid)) / abs(theta[0])
-        history.append(worst)
-        # a stall at the rounding floor (seen at 1.6e-9 on the latitude-longitude grid,
-        # whose polar cells make M badly conditioned) is accepted below STALL_TOL once 8
-        # restarts have not halved the residual: the eigenvalue error is O(r²/gap), far
-        # below 1e-14 relative; without this the restarts ran on to max_restarts and then
-        # to the ARPACK fallback (15 s of the 20 s grid-128 solve)
-        stalled = (len(history) > 16 and worst <= STALL_TOL
-                   and min(history[-8:]) > 0.5 * min(history[-16:-8]))
-        if np.all(resid <= tol * np.abs(theta[:nev])) or stalled:
-            if stalled:
-                info["stalled_at"] = worst
-            return converged(cols, theta, S)
-        # thick restart: Ritz vectors, then the residual block; T in arrow form. The kept
-        # set must not cut a cluster of close Ritz values (convergence stalls there)
-        p = nev + b
-        while p < cols - 3 * b and abs(theta[p - 1]) - abs(theta[p]) < 1e-3 * abs(theta[p - 1]):
-            p += 1
-        _panel_product(V, cols, S[:, :p])
-        V[:, p:p + b] = V[:, cols:cols + b]
-        coupling = T[cols:cols + b, cols - b:cols] @ S[cols - b:cols, :p]
-        T[:] = 0.0
-        T[:p, :p] = np.diag(theta[:p])
-        T[p:p + b, :p] = coupling
-        T[:p, p:p + b] = coupling.conj().T
-        cols = p + b
-        arrow = p
-    raise NotConverged(f"block Lanczos did not converge in {max_restarts} restarts "
-                       f"(largest relative residual {np.max(resid) / abs(theta[0]):.1e})")
+    def orthogonalise(W: np.ndarray) -> np.ndarray:
+        """Make the new block W = V[:, cols:cols + b] orthogonal to the basis V[:, :cols];
+        returns its coefficients h (W − V h is what remains)."""
+        nonlocal pending
+        # pass 1: the recurrence couples the new block only to the last two blocks (to every
+        # kept Ritz vector right after a restart), so project those out first
+        lo = 0 if cols - b == arrow else cols - 2 * b
+        h = np.zeros((cols, b), dtype=dtype, order="F")
+        h[lo:] = prod.adj_mul(V[:, lo:cols], W)
+        prod.sub_mul(V[:, lo:cols], h[lo:], W)
+        # pass 2 over the whole basis restores orthogonality to rounding (it removes what
+        # pass 1 left, which is small, so one pass suffices unless it cancels much: the DGKS
+        # criterion, η = 1/√2, then asks for one more). With ``pair`` it runs every other
+        # step only, for two blocks at once (the newest block, left pending a step, and the
+        # new one): one read of the basis for both, as BLAS gemm on 16 columns costs ~1.1× of
+        # 8 here (the pass is not memory-bound); _settle keeps the recurrence exact
+        if pair and not pending:
+            pending = True
+            return h
+        Vb = V[:, :cols]
+
+        def full_pass() -> None:
+            h2 = prod.adj_mul(Vb, W)
+            prod.sub_mul(Vb, h2, W)
+            h[:] += h2
+
+        before = _column_norms(W)
+        if pending:
+            old = cols - b
+            _settle(V, T, old, b, prod, h=h)
+            pending = False
+            # and W against the settled block (pass 1's rounding along it)
+            h3 = prod.adj_mul(V[:, old:cols], W)
+            prod.sub_mul(V[:, old:cols], h3, W)
+            h[old:] += h3
+        else:
+            full_pass()
+        if not np.all(_column_norms(W) >= 0.7071 * before):
+            info["extra_passes"] = info.get("extra_passes", 0) + 1
+            full_pass()
+        return h
+
+    try:
+        for restart in range(max_restarts + 1):
+            info["restarts"] = restart
+            while cols <= m:
+                # the new block is built in its place in the basis, next to the newest block
+                # (the paired pass needs the two side by side)
+                W = V[:, cols:cols + b]
+                block_solve(W, cols - b)
+                info["solves"] += b
+                h = orthogonalise(W)
+                Q, R = _orthonormal_block(W, h, V[:, :cols], rng, prod)
+                T[:cols, cols - b:cols] = h
+                T[cols:cols + b, cols - b:cols] = R
+                W[:] = Q
+                cols += b
+                # converged before the basis is full? (an eigh of T, ~1 % of a block step,
+                # saves up to a cycle of solves)
+                if nev + 2 * b <= cols - b < m:
+                    theta, S, resid = ritz(cols - b)
+                    if np.all(resid <= tol * np.abs(theta[:nev])):
+                        if pending:             # settle the residual block, check again
+                            flush()
+                            theta, S, resid = ritz(cols - b)
+                            if not np.all(resid <= tol * np.abs(theta[:nev])):
+                                continue
+                        info["early_exit"] = cols - b
+                        return converged(cols - b, theta, S)
+            flush()
+            cols -= b                          # basis V[:, :cols]; residual block after it
+            theta, S, resid = ritz(cols)
+            # relative to ‖T‖ = θ_max, as the rounding floor of the restarts is (a residual
+            # relative to each θ_i stalls near 1e-8 for the smallest θ on fine grids)
+            worst = float(np.max(resid)) / abs(theta[0])
+            history.append(worst)
+            # a stall at the rounding floor (seen at 1.6e-9 on the latitude-longitude grid,
+            # whose polar cells make M badly conditioned) is accepted below STALL_TOL once 8
+            # restarts have not halved the residual: the eigenvalue error is O(r²/gap), far
+            # below 1e-14 relative; without this the restarts ran on to max_restarts and then
+            # to the ARPACK fallback (15 s of the 20 s grid-128 solve)
+            stalled = (len(history) > 16 and worst <= STALL_TOL
+                       and min(history[-8:]) > 0.5 * min(history[-16:-8]))
+            if np.all(resid <= tol * np.abs(theta[:nev])) or stalled:
+                if stalled:
+                    info["stalled_at"] = worst
+                return converged(cols, theta, S)
+            # thick restart: Ritz vectors, then the residual block; T in arrow form. The kept
+            # set must not cut a cluster of close Ritz values (convergence stalls there)
+            p = nev + b
+            while p < cols - 3 * b and abs(theta[p - 1]) - abs(theta[p]) < 1e-3 * abs(theta[p - 1]):
+                p += 1
+            prod.panel_product(V, cols, S[:, :p])
+            V[:, p:p + b] = V[:, cols:cols + b]
+            coupling = T[cols:cols + b, cols - b:cols] @ S[cols - b:cols, :p]
+            T[:] = 0.0
+            T[:p, :p] = np.diag(theta[:p])
+            T[p:p + b, :p] = coupling
+            T[:p, p:p + b] = coupling.conj().T
+            cols = p + b
+            arrow = p
+        raise NotConverged(f"block Lanczos did not converge in {max_restarts} restarts "
+                           f"(largest relative residual {np.max(resid) / abs(theta[0]):.1e})")
+    finally:
+        if pool is not None:
+            pool.shutdown()
 
 
 def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
                       sigma: float | None = None, tol: float = 0.0,
                       solver: str = "auto", coords: np.ndarray | None = None,
-                      level_spacing: float | None = None,
+                      level_spacing: float | None = None, threads: int | None = None,
                       info: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The k lowest eigenvalues (sorted, real) and M-orthonormal eigenvectors (columns).
 
@@ -560,12 +668,19 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
     they are the lowest — and a test solve is backward stable; otherwise the solve is
     redone from σ below the spectrum (``info["interior"]`` says which). Only up to
     INTERIOR_LIMIT unknowns (the inertia check copies U, after the iteration).
+
+    ``threads``: threads for block Lanczos (default :func:`quantum.threads.thread_budget`,
+    the available cores unless OMP_NUM_THREADS, OPENBLAS_NUM_THREADS or CURVEDSPIN_THREADS
+    say otherwise); the result does not depend on it beyond rounding.
     """
     n = H.shape[0]
     if not 1 <= k <= n:
         raise CurvedspinError(f"k must be between 1 and the number of unknowns ({n}), got {k}")
     if solver not in SOLVERS:
         raise CurvedspinError(f"unknown solver {solver!r} (known: {', '.join(SOLVERS)})")
+    threads = thread_budget() if threads is None else int(threads)
+    if threads < 1:
+        raise CurvedspinError(f"threads must be a positive integer, got {threads}")
     info = {} if info is None else info
     real = H.dtype.kind != "c" or not np.any(H.data.imag)
     if real:
@@ -598,14 +713,14 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
         if (level_spacing is not None and solver == "lanczos" and coords is not None
                 and sigma < 0 and level_spacing > 0 and n <= INTERIOR_LIMIT):
             found = _interior_solve(H, M, k, nev, 0.4 * level_spacing * nev, tol, coords,
-                                    info)
+                                    info, threads)
             if found is not None:
                 return found
-        return _shift_invert_solve(H, M, k, nev, sigma, tol, solver, coords, info)
+        return _shift_invert_solve(H, M, k, nev, sigma, tol, solver, coords, info, threads)
 
 
 def _interior_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigma: float,
-                    tol: float, coords: np.ndarray, info: dict
+                    tol: float, coords: np.ndarray, info: dict, threads: int = 1
                     ) -> tuple[np.ndarray, np.ndarray] | None:
     """Block Lanczos about σ inside the spectrum; None (with the reason in info) unless the
     nev levels nearest σ are provably the lowest (module notes; lowest_eigenpairs)."""
@@ -639,7 +754,8 @@ def _interior_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigma: f
         return reject(f"backward error {berr:.1e}")
     lanczos: dict = {}
     try:
-        theta, v = block_lanczos(op, mass, nev, tol=tol or 1e-9, info=lanczos)
+        theta, v = block_lanczos(op, mass, nev, tol=tol or 1e-9, info=lanczos,
+                                 threads=threads)
     except NotConverged as exc:
         return reject(str(exc))
     t2 = time.perf_counter()
@@ -680,8 +796,8 @@ def _refined(H: sps.spmatrix, v: np.ndarray, k: int) -> tuple[np.ndarray, np.nda
 
 
 def _shift_invert_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigma: float,
-                        tol: float, solver: str, coords: np.ndarray | None, info: dict
-                        ) -> tuple[np.ndarray, np.ndarray]:
+                        tol: float, solver: str, coords: np.ndarray | None, info: dict,
+                        threads: int = 1) -> tuple[np.ndarray, np.ndarray]:
     import time
 
     n = H.shape[0]
@@ -697,7 +813,8 @@ def _shift_invert_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigm
         # relative against tol = 1e-10 (s = 0, 1 on the 40,962-vertex icosphere; 1e-10 costs
         # 5 % more solves) and ≤ 1e-13 against ARPACK at machine precision in the tests
         try:
-            theta, v = block_lanczos(op, mass, nev, tol=tol or 1e-9, info=info)
+            theta, v = block_lanczos(op, mass, nev, tol=tol or 1e-9, info=info,
+                                     threads=threads)
         except NotConverged as exc:       # never seen in the tests; ARPACK as a safety net
             info["fallback"] = f"arpack ({exc})"
     if v is None:

@@ -77,6 +77,7 @@ def test_out_and_plot_files(tmp_path, capsys):
     (["--resolution", "x"], "invalid int value"),
     (["--k", "0"], "k must be a positive integer"),
     (["--k", "-1"], "k must be a positive integer"),
+    (["--threads", "0"], "threads must be a positive integer"),
     (["--surface", "cube"], "unknown surface 'cube'"),
     (["--param", "height=2"], "unknown parameter 'height'"),
     (["--param", "radius"], "expected KEY=VALUE"),
@@ -139,6 +140,17 @@ def test_mesh_file_input(capsys):
     assert obj["euler_characteristic"] == 2
     assert abs(obj["total_holonomy"] - 4 * np.pi) < 1e-9
     assert obj["exact"] is None
+
+
+def test_threads_change_nothing_but_the_rounding(capsys):
+    """--threads 1 and 2 on a mesh (block Lanczos: split solves, row-split products)."""
+    levels = []
+    for n in ("1", "2"):
+        code, out, _ = run(capsys, "--mesh", MESHES + "/spot.obj", "--k", "30", "--json",
+                           "--quiet", "--threads", n)
+        assert code == 0
+        levels.append(np.array(json.loads(out)["eigenvalues"]))
+    assert np.allclose(levels[0], levels[1], rtol=1e-11, atol=0)
 
 
 def test_console_script_runs_as_a_process(tmp_path):

@@ -3,6 +3,7 @@ the degenerate clusters; nested dissection; the geodesic sphere; memory estimate
 refusal; the mesh-file path starts without sympy or matplotlib."""
 
 import json
+import os
 import subprocess
 import sys
 from fractions import Fraction
@@ -300,16 +301,88 @@ def test_mesh_path_imports_neither_sympy_nor_matplotlib(tmp_path):
     assert out.returncode == 0, out.stderr[-500:]
 
 
-@pytest.mark.parametrize("preset, expected", [({}, "1"), ({"OMP_NUM_THREADS": "2"}, "unset"),
-                                              ({"OPENBLAS_NUM_THREADS": "2"}, "2")])
+CORES = len(os.sched_getaffinity(0))
+
+
+@pytest.mark.parametrize("preset, expected", [
+    ({}, f"1 {CORES}"), ({"OMP_NUM_THREADS": "2"}, "unset unset"),
+    ({"OPENBLAS_NUM_THREADS": "2"}, "2 unset"), ({"CURVEDSPIN_THREADS": "1"}, "1 1")])
 def test_cli_runs_blas_on_one_thread_unless_the_user_chose(preset, expected):
     """The command line sets OPENBLAS_NUM_THREADS=1 before numpy loads, unless a threading
-    was chosen (any of OPENBLAS_/GOTO_/OMP_NUM_THREADS)."""
+    was chosen (any of OPENBLAS_/GOTO_/OMP_NUM_THREADS); then the solvers' own threads
+    (CURVEDSPIN_THREADS) are the available cores, unless the user set them."""
     code = ("import os, sys; import quantum.cli; "
             "assert 'numpy' not in sys.modules; "
-            "print(os.environ.get('OPENBLAS_NUM_THREADS', 'unset'))")
-    drop = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+            "print(os.environ.get('OPENBLAS_NUM_THREADS', 'unset'), "
+            "os.environ.get('CURVEDSPIN_THREADS', 'unset'))")
+    drop = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS", "CURVEDSPIN_THREADS")
     assert _after_importing_the_cli(code, drop, preset) == expected
+
+
+@pytest.mark.parametrize("env, expected", [
+    ({}, CORES), ({"OPENBLAS_NUM_THREADS": "1"}, 1), ({"OMP_NUM_THREADS": "1,1"}, 1),
+    ({"CURVEDSPIN_THREADS": "1", "OMP_NUM_THREADS": "2"}, 1),
+    ({"CURVEDSPIN_THREADS": "999"}, CORES), ({"CURVEDSPIN_THREADS": "many"}, CORES)])
+def test_thread_budget_honours_the_users_threading(monkeypatch, env, expected):
+    """CURVEDSPIN_THREADS first, then the usual BLAS/OpenMP variables, capped by the cores
+    this process may use; a value that is not a positive count is ignored."""
+    from quantum.threads import thread_budget
+
+    for name in ("CURVEDSPIN_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
+                 "GOTO_NUM_THREADS", "MKL_NUM_THREADS"):
+        monkeypatch.delenv(name, raising=False)
+    for name, value in env.items():
+        monkeypatch.setenv(name, value)
+    assert thread_budget() == expected
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.complex128])
+def test_threaded_basis_products_equal_blas(dtype):
+    """_Products on 3 row parts (numpy matmul in a thread pool) against one BLAS thread and
+    numpy: Aᴴ B, A X, C −= A X in place (on a slice of a Fortran basis), V S by panels."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from quantum.spectrum import _Products
+
+    rng = np.random.default_rng(5)
+
+    def rand(*shape):
+        x = rng.standard_normal(shape)
+        return x + 1j * rng.standard_normal(shape) if dtype is np.complex128 else x
+
+    n = 3001
+    V = np.asfortranarray(rand(n, 40))
+    A, B, X = V[:, :24], V[:, 24:32], rand(24, 8)
+    with ThreadPoolExecutor(3) as pool:
+        for prod in (_Products(n, dtype, None), _Products(n, dtype, pool, 3)):
+            assert np.allclose(prod.adj_mul(A, B), A.conj().T @ B, rtol=0, atol=1e-11)
+            Y = prod.mul(A, X)
+            assert Y.flags.f_contiguous and np.allclose(Y, A @ X, rtol=0, atol=1e-11)
+            W = V.copy(order="F")
+            want = W[:, 32:40] - A @ X
+            prod.sub_mul(W[:, :24], X, W[:, 32:40])
+            assert np.allclose(W[:, 32:40], want, rtol=0, atol=1e-11)
+            assert np.array_equal(W[:, :32], V[:, :32])
+            S = rand(40, 30)
+            W = V.copy(order="F")
+            prod.panel_product(W, 40, S, rows=256)
+            assert np.allclose(W[:, :30], V @ S, rtol=0, atol=1e-10)
+            assert np.array_equal(W[:, 30:], V[:, 30:])
+
+
+@pytest.mark.parametrize("s", [0, 1])
+def test_block_lanczos_on_two_threads_matches_one(ico4, s):
+    """Split block solves and row-split products change the rounding only."""
+    H, M = assemble(ico4, s)
+    H, M = (H.real, M.real) if s == 0 else (H, M)
+    op = ShiftInvert(H, M, default_shift(H, M), ico4.xyz)
+    mass = M.diagonal().real
+    info: dict = {}
+    t1, x1 = block_lanczos(op, mass, 30, tol=1e-9)
+    t2, x2 = block_lanczos(op, mass, 30, tol=1e-9, threads=2, info=info)
+    assert info["threads"] == 2
+    assert np.max(np.abs(t2 - t1)) < 1e-11 * np.max(np.abs(t1))
+    assert np.abs(x2.conj().T @ (mass[:, None] * x2) - np.eye(30)).max() < 1e-13
 
 
 def _after_importing_the_cli(code: str, drop: tuple[str, ...], preset: dict) -> str:

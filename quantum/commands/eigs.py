@@ -56,6 +56,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="sparse eigen-solver of grid and mesh: auto = dense up to 1500 "
                    "unknowns, else lanczos (block Lanczos, nested-dissection LU); arpack = "
                    "scipy eigsh; slepc = PETSc/SLEPc (see README)")
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="threads of the block Lanczos solver (default: CURVEDSPIN_THREADS, "
+                   "else OMP_NUM_THREADS or OPENBLAS_NUM_THREADS if set, else every core)")
     p.add_argument("--extrapolate", type=int, nargs="?", const=3, default=None,
                    metavar="RUNGS", help="Richardson-extrapolate the multiplets over RUNGS "
                    "resolutions ending at --resolution, each halving h (default 3)")
@@ -80,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
                              method=args.method, resolution=args.resolution, k=args.k,
                              hbar=args.hbar, mass=args.mass,
                              spin_structure=args.spin_structure, mesh=args.mesh,
-                             solver=args.solver,
+                             solver=args.solver, threads=args.threads,
                              memory_report=None if args.quiet else _report)
         bar.update()
     if args.out is not None:

@@ -130,7 +130,7 @@ def run_job(job: Job, hbar: float = 1.0, mass: float = 1.0) -> dict:
     try:
         res = solve_spectrum(_manifold(job.surface, job.params), spin=job.spin,
                              method=job.method, resolution=job.resolution, k=job.k,
-                             hbar=hbar, mass=mass)
+                             hbar=hbar, mass=mass, threads=1)   # one thread per worker
     except CurvedspinError as exc:
         return {"status": "error", "error": str(exc), "wall_s": time.perf_counter() - t0}
     except MemoryError:
