@@ -202,12 +202,13 @@ def child_main(argv: list[str]) -> int:
 # ----------------------------------------------------------------------------- parent
 
 def thread_env(mode: str) -> dict:
-    """The child's environment: BLAS/OpenMP pinned to one thread ("1"), or the library
-    default ("default"); "1-small-pages" also gives every tool numpy's small pages
+    """The child's environment: BLAS/OpenMP pinned to one thread ("1"; curvedspin's own
+    threads follow, quantum.threads.thread_budget), or the library default ("default": for
+    curvedspin every core); "1-small-pages" also gives every tool numpy's small pages
     (NUMPY_MADVISE_HUGEPAGE=0, which curvedspin's command line sets for itself), so that
     the peers are measured with the same memory setting too."""
     env = {k: v for k, v in os.environ.items()
-           if k not in THREAD_VARS and k != "NUMPY_MADVISE_HUGEPAGE"}
+           if k not in THREAD_VARS and k not in ("NUMPY_MADVISE_HUGEPAGE", "CURVEDSPIN_THREADS")}
     if mode in ("1", "1-small-pages"):
         env.update({k: "1" for k in THREAD_VARS})
     if mode == "1-small-pages":
