@@ -458,6 +458,8 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
     the iteration stops mid-cycle). Returns (θ in ascending order of λ = σ + 1/θ, the vectors
     x = D⁻¹y of Hψ = λMψ), x M-orthonormal. It runs in the factor's ordering (``op.perm``,
     :meth:`ShiftInvert.solve_ordered`), so no solve permutes; x is in the original one.
+    ``threads`` > 1 splits each block solve by columns and the basis products by rows
+    (:class:`_Products`); the pairs change only by rounding.
     """
     n = op.shape[0]
     d = np.sqrt(np.asarray(mass, dtype=float))

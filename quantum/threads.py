@@ -16,7 +16,7 @@ from __future__ import annotations
 import os
 from contextlib import AbstractContextManager, nullcontext
 
-__all__ = ["one_blas_thread", "blas_threads", "thread_budget", "THREADS_ENV"]
+__all__ = ["one_blas_thread", "blas_threads", "thread_budget", "available_cores", "THREADS_ENV"]
 
 # the threads curvedspin's solvers may use; the command line sets it (before it pins
 # OPENBLAS_NUM_THREADS to 1) to the cores available unless the user chose a threading
