@@ -1,4 +1,4 @@
-"""BLAS threads for the solvers: one inside SuperLU, the thread budget elsewhere.
+"""Threads for the solvers: BLAS on one thread, the solvers' own threads within a budget.
 
 SuperLU makes many small BLAS calls: a multi-threaded OpenBLAS made the s = 1 factorisation of
 a 40,962-vertex mesh 25× slower (28 s CPU against 1.0 s) and every solve 3–9× slower on a busy
@@ -7,8 +7,9 @@ threaded eigh took 6 ms instead of 0.3 ms with the other core busy). One threadp
 controller, which finds the loaded BLAS libraries (~3 ms), is made per process.
 
 Block Lanczos on a mesh can still use the cores it is given (:func:`thread_budget`): its
-block solves split across Python threads (SuperLU releases the GIL; each solve keeps one
-BLAS thread) and its Gram–Schmidt products, large BLAS-3 calls, take :func:`blas_threads`.
+block solves split across Python threads (SuperLU releases the GIL) and its basis products
+split by rows (numpy's matmul releases it too), every thread on one BLAS thread: OpenBLAS's
+own threads for those products left a spinning worker that slowed the solves by 40 %.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from __future__ import annotations
 import os
 from contextlib import AbstractContextManager, nullcontext
 
-__all__ = ["one_blas_thread", "blas_threads", "thread_budget", "available_cores", "THREADS_ENV"]
+__all__ = ["one_blas_thread", "thread_budget", "available_cores", "THREADS_ENV"]
 
 # the threads curvedspin's solvers may use; the command line sets it (before it pins
 # OPENBLAS_NUM_THREADS to 1) to the cores available unless the user chose a threading
@@ -67,13 +68,7 @@ def _controller():
 
 def one_blas_thread() -> AbstractContextManager:
     """A context in which every loaded BLAS (numpy's and scipy's) runs on one thread."""
-    return blas_threads(1)
-
-
-def blas_threads(n: int) -> AbstractContextManager:
-    """A context in which every loaded BLAS runs on n threads (for large BLAS-3 calls only:
-    SuperLU's and small LAPACK calls are slower threaded)."""
     controller = _controller()
     if controller is None:  # pragma: no cover - threadpoolctl is a dependency
         return nullcontext()
-    return controller.limit(limits=max(1, int(n)), user_api="blas")
+    return controller.limit(limits=1, user_api="blas")
