@@ -15,9 +15,8 @@ from quantum.discretisations import icosphere, mesh_bundle
 from quantum.spectrum import default_shift, lowest_eigenpairs
 
 REASON = slepc._probe()
-pytestmark = pytest.mark.skipif(
-    REASON is not None, reason=f"SLEPc backend unavailable: {REASON} "
-    "(apt-get install -y python3-petsc4py-complex python3-slepc4py-complex)")
+# each reason names its own remedy (the Debian packages, the interpreter, the flavour)
+pytestmark = pytest.mark.skipif(REASON is not None, reason=f"SLEPc backend unavailable: {REASON}")
 
 
 @pytest.fixture(scope="module")
