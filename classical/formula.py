@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ast
 import math
+import warnings
 from collections.abc import Iterable
 
 import sympy as sp
@@ -68,7 +69,11 @@ def parse_formula(text: str, variables: Iterable[sp.Symbol | str] = ()) -> sp.Ex
         sym = sp.Symbol(v, real=True) if isinstance(v, str) else v
         symbols[str(sym)] = sym
     try:
-        tree = ast.parse(text.strip(), mode="eval")
+        # Python's tokenizer warns (on stderr) about input such as "1if": the user gets one
+        # error line from us instead
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SyntaxWarning)
+            tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
         raise FormulaError(f"not a formula: {text!r} ({exc.msg})") from None
 

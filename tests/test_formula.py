@@ -75,3 +75,16 @@ def test_the_parser_never_evaluates(monkeypatch):
     monkeypatch.setattr(builtins, "eval", forbidden)
     monkeypatch.setattr(builtins, "exec", forbidden)
     assert parse_formula("2*cos(t) + pi", ["t"]) is not None
+
+
+@pytest.mark.parametrize("text", ["1if", "0x1g", "1_", "2t"])
+def test_malformed_numbers_give_one_error_and_no_python_warning(text):
+    """Python's tokenizer warns on stderr about input like "1if"; a user must see only the
+    one FormulaError line."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(FormulaError):
+            parse_formula(text, ["t"])
+    assert not [w for w in caught if issubclass(w.category, SyntaxWarning)]
