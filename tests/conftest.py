@@ -8,6 +8,15 @@ import pytest
 matplotlib.use("Agg")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # the workers share the cores: one BLAS thread each, or one worker's idle OpenBLAS
+    # threads spin on the core the other needs (small eigh calls were 6-40x slower so).
+    # In-process only: the subprocesses the tests start keep the environment they are given
+    import scipy.linalg  # noqa: F401  (loads scipy's own OpenBLAS beside numpy's)
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1, user_api="blas")
+
 
 @pytest.fixture(scope="session")
 def unit_sphere():
