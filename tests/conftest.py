@@ -11,11 +11,12 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 if os.environ.get("PYTEST_XDIST_WORKER"):
     # the workers share the cores: one BLAS thread each, or one worker's idle OpenBLAS
     # threads spin on the core the other needs (small eigh calls were 6-40x slower so).
-    # In-process only: the subprocesses the tests start keep the environment they are given
-    import scipy.linalg  # noqa: F401  (loads scipy's own OpenBLAS beside numpy's)
-    from threadpoolctl import threadpool_limits
+    # In-process only: the subprocesses the tests start keep the environment they are given.
+    # The solvers' own context, entered for the worker's life (threadpoolctl applies the
+    # limit when the limiter is made; its controller has loaded scipy's OpenBLAS too)
+    from quantum.threads import one_blas_thread
 
-    threadpool_limits(limits=1, user_api="blas")
+    one_blas_thread()
 
 
 @pytest.fixture(scope="session")
