@@ -20,19 +20,22 @@ Solver choice (measured on this machine, 2 cores, scipy 1.17; numbers in README,
   rounding; a multiplicity above the block size (8) could be missed. It is Hermitian for
   complex H too, where scipy's eigsh falls back to ARPACK's non-Hermitian Arnoldi. It runs
   in the factor's own ordering (no permutation per solve) and keeps its memory to the basis:
-  Ritz vectors are formed inside it by row panels, the inertia's copy of U comes after the
-  iteration, on memory the basis has freed (s = 1, 40,962 vertices: peak RSS 339 MiB, was
-  412). Where the time goes there (50 pairs, one core): ~232 solves in blocks of 8, ~45 %;
-  Gram–Schmidt against the basis, ~25 %; the rest restarts, Cholesky QR, scaling.
+  Ritz vectors are formed inside it by row panels, and the inertia's copy of U is freed
+  before the basis is made. Where the time goes there (50 pairs, one core): ~200 solves in
+  blocks of 8, ~45 %; Gram–Schmidt against the basis, ~25 %; the rest restarts, Cholesky
+  QR, scaling.
 * Given a Weyl estimate of the level spacing (``level_spacing``; :mod:`quantum.solve` passes
-  2πħ²/(m·area)), the lanczos path first shifts into the spectrum, σ = 0.4 × the estimated
-  nev-th level: the nev levels nearest σ, on both sides, are then better separated from the
-  rest (|θ| ratio 1.5 instead of 1.3 for s = 1 on the sphere): 232–240 instead of 288–296
-  solves at 40,962 vertices. A is then indefinite; SuperLU still factors it without
+  2πħ²/(m·area)), the lanczos path first shifts into the spectrum, σ = INTERIOR_SHIFT (0.65)
+  × the estimated nev-th level. A is then indefinite; SuperLU still factors it without
   pivoting (stable unless a pivot is tiny: a test solve's backward error must be below
-  1e-12) and the pivots' signs give, by Sylvester's law of inertia, the number of levels
-  below σ. The result stands only if Lanczos found exactly that many below σ — then the
-  nev levels nearest σ are the nev lowest — else the solve is redone below the spectrum.
+  1e-12) and the pivots' signs give, by Sylvester's law of inertia, the number ν of levels
+  below σ. Lanczos then wants the ν negative θ = 1/(λ − σ) and the nev − ν largest
+  positive: the nev lowest λ, on both sides of σ, better separated from the unwanted ones
+  (θ → 0⁺) than below the spectrum: 192–200 instead of 288–296 solves at 40,962 vertices
+  (s = 0, 1). The result stands only if Lanczos found exactly ν below σ, else the solve is
+  redone below the spectrum. (Choosing the nev largest |θ| instead, the previous rule,
+  needs σ below about half the nev-th level, or it misses the lowest: at 0.4, 232–240
+  solves.)
 * ``arpack``: the previous path (COLAMD SuperLU, scipy eigsh; non-Hermitian Arnoldi for
   complex H), kept as a reference. ``dense``: LAPACK on the full matrices (the automatic
   choice up to DENSE_LIMIT unknowns). ``slepc``: :mod:`quantum.slepc` (PETSc/SLEPc, MPI).
@@ -88,6 +91,13 @@ def default_shift(H: sps.spmatrix, M: sps.spmatrix) -> float:
 SOLVERS = ("auto", "lanczos", "arpack", "dense", "slepc")
 STALL_TOL = 1e-8   # block Lanczos: a stalled residual (relative to θ_max) accepted below this
 INTERIOR_LIMIT = 2_000_000   # unknowns up to which the shift may go into the spectrum
+# σ = INTERIOR_SHIFT × the Weyl estimate of the nev-th level (lowest_eigenpairs). With the
+# wanted Ritz values chosen by the inertia (block_lanczos's ``below``), solves at 40,962
+# vertices, nev = 62, against 0.4 with the nev largest |θ|: s = 0, 1, 2 on the icosphere
+# 192 / 200 / 240 against 240 / 232 / 312; spheroid (c = 0.5) s = 0, 1 232 / 200 against
+# 288 / 272; torus (1, 0.4; 50,400) 208 / 248 against 280 / 288; spot.obj s = 1 200 against
+# 256. 0.6 and 0.7 were within ±8 % of it, 0.9 put more than nev levels below σ.
+INTERIOR_SHIFT = 0.65
 
 
 def nested_dissection(xyz: np.ndarray, A: sps.spmatrix, leaf: int = 32) -> np.ndarray:
@@ -443,10 +453,15 @@ def _settle(V: np.ndarray, T: np.ndarray, old: int, b: int, prod: _Products,
 def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8,
                   tol: float = 1e-10, max_restarts: int = 100, seed: int = 20261212,
                   info: dict | None = None, basis_factor: float = 2.0, pair: bool = True,
-                  threads: int = 1
+                  threads: int = 1, below: int | None = None
                   ) -> tuple[np.ndarray, np.ndarray]:
-    """The nev eigenpairs of largest |θ| of the Hermitian T = D A⁻¹ D (D = M^{1/2} diagonal):
-    the λ nearest σ, all of them above σ when σ lies below the spectrum.
+    """The nev wanted eigenpairs of the Hermitian T = D A⁻¹ D (D = M^{1/2} diagonal), θ =
+    1/(λ − σ): by default those of largest |θ|, the λ nearest σ (all above σ when σ lies
+    below the spectrum); with ``below`` = ν ≤ nev, the number of levels below σ (the inertia
+    of A), the ν negative θ and the nev − ν largest positive — the nev lowest λ, wherever σ
+    is. The second choice lets σ sit higher in the spectrum, where the hardest wanted values
+    (the lowest λ, θ → 0⁻, and the highest wanted, θ → 0⁺) are better separated from the
+    unwanted ones round 0⁺ (12–28 % fewer solves measured; INTERIOR_SHIFT).
 
     Thick-restart block Lanczos (Krylov–Schur form) with full re-orthogonalisation (the
     recurrence's own blocks, then one classical Gram–Schmidt pass over the whole basis, a
@@ -474,6 +489,8 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
     if keep + b > m:
         raise CurvedspinError(f"{nev} eigenpairs of {n} unknowns: too many for block "
                               "Lanczos (use the dense solver)")
+    if below is not None and not 0 <= below <= nev:
+        raise CurvedspinError(f"below = {below} levels under σ: it must lie in [0, nev = {nev}]")
     rng = np.random.default_rng(seed)
     X = rng.standard_normal((n, b))
     if dtype.kind == "c":
@@ -521,12 +538,18 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
         return theta[order], out
 
     def ritz(c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Ritz values (descending |θ|: the λ nearest σ first), vectors and residual norms
-        of the basis V[:, :c], whose residual block V[:, c:c + b] couples through
-        T[c:c + b]."""
+        """Ritz values (the wanted ones first: descending |θ|, or the ν most negative and
+        then descending θ with ``below``), vectors and residual norms of the basis
+        V[:, :c], whose residual block V[:, c:c + b] couples through T[c:c + b]."""
         Tm = T[:c, :c]
-        theta, S = np.linalg.eigh(0.5 * (Tm + Tm.conj().T))
-        order = np.argsort(-np.abs(theta), kind="stable")
+        theta, S = np.linalg.eigh(0.5 * (Tm + Tm.conj().T))          # ascending θ
+        if below is None:
+            order = np.argsort(-np.abs(theta), kind="stable")
+        else:
+            # the ν most negative first (Ritz values approach the negative eigenvalues from
+            # above, so these are the ones converging to the ν levels below σ), then the
+            # positive ones from the largest down
+            order = np.concatenate([np.arange(below), np.arange(c - 1, below - 1, -1)])
         theta, S = theta[order], S[:, order]
         return theta, S, np.linalg.norm(T[c:c + b, c - b:c] @ S[c - b:c, :nev], axis=0)
 
@@ -613,7 +636,7 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
             theta, S, resid = ritz(cols)
             # relative to ‖T‖ = θ_max, as the rounding floor of the restarts is (a residual
             # relative to each θ_i stalls near 1e-8 for the smallest θ on fine grids)
-            worst = float(np.max(resid)) / abs(theta[0])
+            worst = float(np.max(resid)) / float(np.max(np.abs(theta)))
             history.append(worst)
             # a stall at the rounding floor (seen at 1.6e-9 on the latitude-longitude grid,
             # whose polar cells make M badly conditioned) is accepted below STALL_TOL once 8
@@ -641,7 +664,8 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
             cols = p + b
             arrow = p
         raise NotConverged(f"block Lanczos did not converge in {max_restarts} restarts "
-                           f"(largest relative residual {np.max(resid) / abs(theta[0]):.1e})")
+                           f"(largest relative residual "
+                           f"{np.max(resid) / np.max(np.abs(theta)):.1e})")
     finally:
         if pool is not None:
             pool.shutdown()
@@ -663,13 +687,14 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
 
     ``level_spacing``: an estimate ΔE of the mean spacing of the low levels (Weyl's law on a
     surface of area A: ΔE = 2πħ²/(mA)). With it and no ``sigma`` the lanczos path first
-    shifts *into* the spectrum, σ = 0.4·ΔE·nev, where the wanted levels (now on both sides
-    of σ) are better separated from the unwanted (s = 1, 40,962-vertex icosphere: 240
-    instead of 288 solves). The result is accepted only if the factorisation's inertia
-    (:meth:`ShiftInvert.negative_pivots`) counts exactly the levels found below σ — then
-    they are the lowest — and a test solve is backward stable; otherwise the solve is
-    redone from σ below the spectrum (``info["interior"]`` says which). Only up to
-    INTERIOR_LIMIT unknowns (the inertia check copies U, after the iteration).
+    shifts *into* the spectrum, σ = INTERIOR_SHIFT·ΔE·nev: the factorisation's inertia
+    (:meth:`ShiftInvert.negative_pivots`) counts the ν levels below σ, block Lanczos wants
+    those ν and the nev − ν lowest above σ, and the wanted levels (on both sides of σ) are
+    better separated from the unwanted (s = 1, 40,962-vertex icosphere: 200 instead of 288
+    solves below the spectrum). The result is accepted only if Lanczos found exactly ν
+    levels below σ — then the nev found are the lowest — and a test solve is backward
+    stable; otherwise the solve is redone from σ below the spectrum (``info["interior"]``
+    says which). Only up to INTERIOR_LIMIT unknowns (the inertia copies U).
 
     ``threads``: threads for block Lanczos (default :func:`quantum.threads.thread_budget`,
     the available cores unless OMP_NUM_THREADS, OPENBLAS_NUM_THREADS or CURVEDSPIN_THREADS
@@ -708,14 +733,14 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
         w, v = eigensolve(H, M, k, sigma)
         return w, v
     with one_blas_thread():
-        # the inertia check copies U (about half the factor) once the basis is freed, so it
-        # reuses that memory: at 1,004,892 unknowns the peak was 6.71 GiB against 6.44 GiB
-        # below the spectrum, for 2 min 50 s instead of 3 min 36 s. Beyond twice that size
+        # the inertia copies U (about half the factor), freed before the basis is made: at
+        # 1,004,892 unknowns the interior shift peaked at 6.71 GiB against 6.44 GiB below
+        # the spectrum, for 2 min 50 s instead of 3 min 36 s. Beyond twice that size
         # (INTERIOR_LIMIT) the copy could outgrow the basis, so the shift stays below
         if (level_spacing is not None and solver == "lanczos" and coords is not None
                 and sigma < 0 and level_spacing > 0 and n <= INTERIOR_LIMIT):
-            found = _interior_solve(H, M, k, nev, 0.4 * level_spacing * nev, tol, coords,
-                                    info, threads)
+            found = _interior_solve(H, M, k, nev, INTERIOR_SHIFT * level_spacing * nev, tol,
+                                    coords, info, threads)
             if found is not None:
                 return found
         return _shift_invert_solve(H, M, k, nev, sigma, tol, solver, coords, info, threads)
@@ -730,7 +755,7 @@ def _interior_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigma: f
 
     n = H.shape[0]
     t0 = time.perf_counter()
-    record: dict = {"sigma": sigma}
+    record: dict = {"sigma": sigma, "wanted": nev}
     info["interior"] = record
 
     def reject(reason: str) -> None:
@@ -754,26 +779,29 @@ def _interior_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigma: f
     record["backward_error"] = berr
     if not berr < 1e-12:
         return reject(f"backward error {berr:.1e}")
+    # the inertia first, as it picks the wanted Ritz values (block_lanczos's ``below``); its
+    # copy of U is freed before the basis is allocated, so the two never coexist
+    t2 = time.perf_counter()
+    below = op.negative_pivots()
+    record["levels_below"] = below
+    if below > nev:
+        return reject(f"{below} levels below σ: σ above the wanted ones")
+    t3 = time.perf_counter()
     lanczos: dict = {}
     try:
         theta, v = block_lanczos(op, mass, nev, tol=tol or 1e-9, info=lanczos,
-                                 threads=threads)
+                                 threads=threads, below=below)
     except NotConverged as exc:
         return reject(str(exc))
-    t2 = time.perf_counter()
-    # the inertia only now: its copy of U then reuses the memory the basis has freed
-    below = op.negative_pivots()
+    t4 = time.perf_counter()
     found_below = int(np.count_nonzero(theta < 0))
-    record.update(levels_below=below, found_below=found_below)
-    if below >= nev:
-        return reject(f"{below} levels below σ: σ above the wanted ones")
+    record["found_below"] = found_below
     if found_below != below:
         return reject(f"found {found_below} of the {below} levels below σ")
     record["accepted"] = True
-    t3 = time.perf_counter()
     w, v = _refined(H, v, k)
     info.update(lanczos, factor_s=t1 - t0, fill=op.fill, ordering=op.ordering, sigma=sigma,
-                iterate_s=t2 - t1, inertia_s=t3 - t2, rayleigh_ritz_s=time.perf_counter() - t3)
+                iterate_s=t4 - t3, inertia_s=t3 - t2, rayleigh_ritz_s=time.perf_counter() - t4)
     return w, v
 
 

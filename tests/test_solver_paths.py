@@ -14,6 +14,7 @@ import pytest
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 
+from classical.errors import CurvedspinError
 from quantum.bundle import assemble
 from quantum.cli import main
 from quantum.discretisations import check_fits, estimate_memory
@@ -97,7 +98,8 @@ def test_interior_shift_is_verified_and_agrees_with_arpack(ico4, s):
     w, v = lowest_eigenpairs(H, M, k, solver="lanczos", coords=ico4.xyz,
                              level_spacing=WEYL, info=info)
     rec = info["interior"]
-    assert rec["accepted"] and 0 < rec["levels_below"] == rec["found_below"] < k
+    # σ inside the spectrum: levels on both sides of it among the nev = 50 wanted
+    assert rec["accepted"] and 0 < rec["levels_below"] == rec["found_below"] < rec["wanted"]
     assert rec["backward_error"] < 1e-13
     w_ref, _ = lowest_eigenpairs(H, M, k, solver="arpack")
     assert np.max(np.abs(w - w_ref)) < 1e-10 * np.abs(w_ref).max()
@@ -106,11 +108,28 @@ def test_interior_shift_is_verified_and_agrees_with_arpack(ico4, s):
     assert np.allclose(v.conj().T @ (M @ v), np.eye(k), atol=1e-10)
 
 
-@pytest.mark.parametrize("spacing, reason", [
-    (10 * WEYL, "σ above the wanted ones"),     # σ ≈ 200: every wanted level below it
-    (2.2 * WEYL, "found 33 of the 48 levels"),   # σ ≈ 22, inside, nearer the top: the levels
-])                                              # nearest σ miss the lowest ones
-def test_interior_shift_falls_back_when_it_cannot_prove_the_lowest(ico4, spacing, reason):
+def _losing_one_level_below(real):
+    """block_lanczos as if it had converged to a level above σ in place of one below."""
+    def lossy(*args, **kwargs):
+        theta, v = real(*args, **kwargs)
+        if kwargs.get("below"):                 # the interior attempt, not the fallback
+            theta = theta.copy()
+            theta[np.flatnonzero(theta < 0)[0]] *= -1
+        return theta, v
+    return lossy
+
+
+@pytest.mark.parametrize("spacing, lossy, reason", [
+    (10 * WEYL, False, "σ above the wanted ones"),    # σ ≈ 160: more than nev levels below
+    (WEYL, True, "found 34 of the 35 levels below σ"),
+])
+def test_interior_shift_falls_back_when_it_cannot_prove_the_lowest(ico4, spacing, lossy,
+                                                                   reason, monkeypatch):
+    import quantum.spectrum as spectrum
+
+    if lossy:
+        monkeypatch.setattr(spectrum, "block_lanczos",
+                            _losing_one_level_below(spectrum.block_lanczos))
     H, M = assemble(ico4, 1)
     k = 40
     info: dict = {}
@@ -121,6 +140,29 @@ def test_interior_shift_falls_back_when_it_cannot_prove_the_lowest(ico4, spacing
     assert info["sigma"] < 0                    # redone below the spectrum
     w_ref, _ = lowest_eigenpairs(H, M, k, solver="arpack")
     assert np.max(np.abs(w - w_ref)) < 1e-10 * np.abs(w_ref).max()
+
+
+def test_the_inertia_picks_the_lowest_levels_where_the_nearest_to_sigma_are_not(ico4):
+    """σ = 22, between the l = 6 (E = 20.5) and l = 7 (27.5) levels of s = 1: ν = 48 levels
+    lie below it. The nev = 50 largest |θ| = 1/|λ − σ| are then the levels nearest σ (all
+    15 of l = 7 among them) and miss l = 1; with ``below`` = ν, block Lanczos wants the 48
+    below σ and the 2 lowest above it: the 50 lowest levels, as the dense solver has them."""
+    H, M = assemble(ico4, 1)
+    nev, sigma = 50, 22.0
+    op = ShiftInvert(H, M, sigma, ico4.xyz)
+    below = op.negative_pivots()
+    assert below == 48
+    mass = M.diagonal().real
+    w_ref = np.linalg.eigvalsh(H.toarray() / np.sqrt(np.outer(mass, mass)))[:nev]
+    theta, x = block_lanczos(op, mass, nev, tol=1e-10, below=below)
+    lam = sigma + 1 / theta
+    assert np.count_nonzero(theta < 0) == below
+    assert np.max(np.abs(lam - w_ref)) < 1e-9 * w_ref[-1]
+    assert np.allclose(x.conj().T @ (M @ x), np.eye(nev), atol=1e-10)
+    theta_near, _ = block_lanczos(op, mass, nev, tol=1e-10)
+    assert np.sort(sigma + 1 / theta_near)[0] > 2 * w_ref[0]      # the l = 1 level is missed
+    with pytest.raises(CurvedspinError, match="must lie in"):
+        block_lanczos(op, mass, nev, below=nev + 1)
 
 
 def test_metis_ordering_beats_the_geometric_one_and_falls_back_without_pymetis(monkeypatch):
