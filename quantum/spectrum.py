@@ -20,10 +20,11 @@ Solver choice (measured on this machine, 2 cores, scipy 1.17; numbers in README,
   rounding; a multiplicity above the block size (8) could be missed. It is Hermitian for
   complex H too, where scipy's eigsh falls back to ARPACK's non-Hermitian Arnoldi. It runs
   in the factor's own ordering (no permutation per solve) and keeps its memory to the basis:
-  Ritz vectors are formed inside it by row panels, and the inertia's copy of U is freed
-  before the basis is made. Where the time goes there (50 pairs, one core): ~200 solves in
-  blocks of 8, ~45 %; Gram–Schmidt against the basis, ~25 %; the rest restarts, Cholesky
-  QR, scaling.
+  Ritz vectors are formed inside it by row panels. (The inertia's copies of L and U, which
+  scipy keeps on the factor object for its lifetime, now live through the iteration: peak
+  RSS 406 MiB at 40,962 vertices, s = 1, against 337 MiB when they came after it.) Where
+  the time goes there (50 pairs, one core): ~200 solves in blocks of 8, ~45 %; Gram–Schmidt
+  against the basis, ~25 %; the rest restarts, Cholesky QR, scaling.
 * Given a Weyl estimate of the level spacing (``level_spacing``; :mod:`quantum.solve` passes
   2πħ²/(m·area)), the lanczos path first shifts into the spectrum, σ = INTERIOR_SHIFT (0.65)
   × the estimated nev-th level. A is then indefinite; SuperLU still factors it without
@@ -211,7 +212,8 @@ class ShiftInvert:
 
         Without pivoting A = LU = L D Lᴴ with D = diag U, so by Sylvester's law of inertia
         (and M > 0) the negative pivots count the λ < σ. None where SuperLU did pivot: the
-        count is then unknown. It copies U (SuperLU exposes its diagonal no other way).
+        count is then unknown. It copies U (SuperLU exposes its diagonal no other way; scipy
+        makes and keeps the copies of L and U together, as long as the factor object).
         """
         if self.pivoted:
             return None
@@ -694,7 +696,7 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
     solves below the spectrum). The result is accepted only if Lanczos found exactly ν
     levels below σ — then the nev found are the lowest — and a test solve is backward
     stable; otherwise the solve is redone from σ below the spectrum (``info["interior"]``
-    says which). Only up to INTERIOR_LIMIT unknowns (the inertia copies U).
+    says which). Only up to INTERIOR_LIMIT unknowns (the inertia copies L and U).
 
     ``threads``: threads for block Lanczos (default :func:`quantum.threads.thread_budget`,
     the available cores unless OMP_NUM_THREADS, OPENBLAS_NUM_THREADS or CURVEDSPIN_THREADS
@@ -733,10 +735,10 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
         w, v = eigensolve(H, M, k, sigma)
         return w, v
     with one_blas_thread():
-        # the inertia copies U (about half the factor), freed before the basis is made: at
-        # 1,004,892 unknowns the interior shift peaked at 6.71 GiB against 6.44 GiB below
-        # the spectrum, for 2 min 50 s instead of 3 min 36 s. Beyond twice that size
-        # (INTERIOR_LIMIT) the copy could outgrow the basis, so the shift stays below
+        # the inertia copies L and U (scipy keeps both as long as the factor), through the
+        # iteration: the price of wanting the nev lowest whatever σ (block_lanczos's below).
+        # Beyond INTERIOR_LIMIT unknowns the shift stays below the spectrum, where no copy
+        # is made, so the peak stays near the estimate (estimate_memory)
         if (level_spacing is not None and solver == "lanczos" and coords is not None
                 and sigma < 0 and level_spacing > 0 and n <= INTERIOR_LIMIT):
             found = _interior_solve(H, M, k, nev, INTERIOR_SHIFT * level_spacing * nev, tol,
@@ -779,8 +781,7 @@ def _interior_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigma: f
     record["backward_error"] = berr
     if not berr < 1e-12:
         return reject(f"backward error {berr:.1e}")
-    # the inertia first, as it picks the wanted Ritz values (block_lanczos's ``below``); its
-    # copy of U is freed before the basis is allocated, so the two never coexist
+    # the inertia first, as it picks the wanted Ritz values (block_lanczos's ``below``)
     t2 = time.perf_counter()
     below = op.negative_pivots()
     record["levels_below"] = below
