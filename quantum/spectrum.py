@@ -20,23 +20,24 @@ Solver choice (measured on this machine, 2 cores, scipy 1.17; numbers in README,
   rounding; a multiplicity above the block size (8) could be missed. It is Hermitian for
   complex H too, where scipy's eigsh falls back to ARPACK's non-Hermitian Arnoldi. It runs
   in the factor's own ordering (no permutation per solve) and keeps its memory to the basis:
-  Ritz vectors are formed inside it by row panels. (The inertia's copies of L and U, which
-  scipy keeps on the factor object for its lifetime, now live through the iteration: peak
-  RSS 406 MiB at 40,962 vertices, s = 1, against 337 MiB when they came after it.) Where
-  the time goes there (50 pairs, one core): ~200 solves in blocks of 8, ~45 %; Gram–Schmidt
-  against the basis, ~25 %; the rest restarts, Cholesky QR, scaling.
+  Ritz vectors are formed inside it by row panels, and the inertia's copies of L and U
+  (which scipy keeps with the factor object for its lifetime) are made after the
+  iteration, on memory the basis has freed (s = 1, 40,962 vertices: peak RSS 337 MiB
+  against 406 with them made first). Where the time goes there (50 pairs, one core): ~200
+  solves in blocks of 8, ~45 %; Gram–Schmidt against the basis, ~25 %; the rest restarts,
+  Cholesky QR, scaling.
 * Given a Weyl estimate of the level spacing (``level_spacing``; :mod:`quantum.solve` passes
   2πħ²/(m·area)), the lanczos path first shifts into the spectrum, σ = INTERIOR_SHIFT (0.65)
   × the estimated nev-th level. A is then indefinite; SuperLU still factors it without
   pivoting (stable unless a pivot is tiny: a test solve's backward error must be below
   1e-12) and the pivots' signs give, by Sylvester's law of inertia, the number ν of levels
-  below σ. Lanczos then wants the ν negative θ = 1/(λ − σ) and the nev − ν largest
-  positive: the nev lowest λ, on both sides of σ, better separated from the unwanted ones
-  (θ → 0⁺) than below the spectrum: 192–200 instead of 288–296 solves at 40,962 vertices
-  (s = 0, 1). The result stands only if Lanczos found exactly ν below σ, else the solve is
-  redone below the spectrum. (Choosing the nev largest |θ| instead, the previous rule,
-  needs σ below about half the nev-th level, or it misses the lowest: at 0.4, 232–240
-  solves.)
+  below σ. Lanczos wants the nev lowest λ = σ + 1/θ, on both sides of σ (block_lanczos's
+  ``floor``: every Ritz value θ < 0 of a level λ ≥ −σ/2, then the largest positive θ), which
+  are better separated from the unwanted ones (θ → 0⁺) than below the spectrum: 192–200
+  instead of 288–296 solves at 40,962 vertices (s = 0, 1). The result stands only if
+  Lanczos found exactly ν below σ, else the solve is redone below the spectrum. (Choosing
+  the nev largest |θ| instead, the previous rule, needs σ below about half the nev-th
+  level, or it misses the lowest: at 0.4, 232–240 solves.)
 * ``arpack``: the previous path (COLAMD SuperLU, scipy eigsh; non-Hermitian Arnoldi for
   complex H), kept as a reference. ``dense``: LAPACK on the full matrices (the automatic
   choice up to DENSE_LIMIT unknowns). ``slepc``: :mod:`quantum.slepc` (PETSc/SLEPc, MPI).
@@ -93,7 +94,7 @@ SOLVERS = ("auto", "lanczos", "arpack", "dense", "slepc")
 STALL_TOL = 1e-8   # block Lanczos: a stalled residual (relative to θ_max) accepted below this
 INTERIOR_LIMIT = 2_000_000   # unknowns up to which the shift may go into the spectrum
 # σ = INTERIOR_SHIFT × the Weyl estimate of the nev-th level (lowest_eigenpairs). With the
-# wanted Ritz values chosen by the inertia (block_lanczos's ``below``), solves at 40,962
+# nev lowest levels wanted (block_lanczos's ``floor``), solves at 40,962
 # vertices, nev = 62, against 0.4 with the nev largest |θ|: s = 0, 1, 2 on the icosphere
 # 192 / 200 / 240 against 240 / 232 / 312; spheroid (c = 0.5) s = 0, 1 232 / 200 against
 # 288 / 272; torus (1, 0.4; 50,400) 208 / 248 against 280 / 288; spot.obj s = 1 200 against
@@ -174,6 +175,10 @@ class NotConverged(CurvedspinError):
     """An iterative eigen-solver stopped before its tolerance."""
 
 
+class ShiftAboveWanted(CurvedspinError):
+    """More than nev levels provably lie below the shift (block Lanczos with a floor)."""
+
+
 class ShiftInvert:
     """x ↦ (H − σM)⁻¹ x by SuperLU, for one vector or a block.
 
@@ -185,7 +190,7 @@ class ShiftInvert:
     def __init__(self, H: sps.spmatrix, M: sps.spmatrix, sigma: float,
                  coords: np.ndarray | None = None) -> None:
         A = sps.csc_matrix(H - sigma * M)
-        self.shape, self.dtype = A.shape, A.dtype
+        self.shape, self.dtype, self.sigma = A.shape, A.dtype, sigma
         with one_blas_thread():
             if coords is None:
                 self.perm, self.ordering = None, "COLAMD"
@@ -213,7 +218,8 @@ class ShiftInvert:
         Without pivoting A = LU = L D Lᴴ with D = diag U, so by Sylvester's law of inertia
         (and M > 0) the negative pivots count the λ < σ. None where SuperLU did pivot: the
         count is then unknown. It copies U (SuperLU exposes its diagonal no other way; scipy
-        makes and keeps the copies of L and U together, as long as the factor object).
+        makes and keeps the copies of L and U together, as long as the factor object: call
+        it once the big arrays are freed).
         """
         if self.pivoted:
             return None
@@ -455,15 +461,18 @@ def _settle(V: np.ndarray, T: np.ndarray, old: int, b: int, prod: _Products,
 def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8,
                   tol: float = 1e-10, max_restarts: int = 100, seed: int = 20261212,
                   info: dict | None = None, basis_factor: float = 2.0, pair: bool = True,
-                  threads: int = 1, below: int | None = None
+                  threads: int = 1, floor: float | None = None
                   ) -> tuple[np.ndarray, np.ndarray]:
     """The nev wanted eigenpairs of the Hermitian T = D A⁻¹ D (D = M^{1/2} diagonal), θ =
     1/(λ − σ): by default those of largest |θ|, the λ nearest σ (all above σ when σ lies
-    below the spectrum); with ``below`` = ν ≤ nev, the number of levels below σ (the inertia
-    of A), the ν negative θ and the nev − ν largest positive — the nev lowest λ, wherever σ
-    is. The second choice lets σ sit higher in the spectrum, where the hardest wanted values
-    (the lowest λ, θ → 0⁻, and the highest wanted, θ → 0⁺) are better separated from the
-    unwanted ones round 0⁺ (12–28 % fewer solves measured; INTERIOR_SHIFT).
+    below the spectrum); with ``floor``, a lower bound of the levels below σ = ``op.sigma``,
+    the nev lowest λ, wherever σ is: every Ritz value θ ≤ 1/(floor − σ) (by Cauchy
+    interlacing, there are no more of these than levels below σ, and they approach them),
+    then the largest positive θ. That lets σ sit higher in the spectrum, where the hardest
+    wanted values (the lowest λ, θ → 0⁻, and the highest wanted, θ → 0⁺) are better separated
+    from the unwanted ones round 0⁺ (12–28 % fewer solves measured; INTERIOR_SHIFT). It
+    raises ShiftAboveWanted as soon as more than nev Ritz values lie below σ (then more than
+    nev levels do, and the nev lowest are not the ones it would converge to).
 
     Thick-restart block Lanczos (Krylov–Schur form) with full re-orthogonalisation (the
     recurrence's own blocks, then one classical Gram–Schmidt pass over the whole basis, a
@@ -491,8 +500,11 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
     if keep + b > m:
         raise CurvedspinError(f"{nev} eigenpairs of {n} unknowns: too many for block "
                               "Lanczos (use the dense solver)")
-    if below is not None and not 0 <= below <= nev:
-        raise CurvedspinError(f"below = {below} levels under σ: it must lie in [0, nev = {nev}]")
+    if floor is not None:
+        sigma = float(op.sigma)
+        if not floor < sigma:
+            raise CurvedspinError(f"floor = {floor} must lie below the shift σ = {sigma}")
+        cut = 1.0 / (floor - sigma)        # θ of a level at the floor: θ ≤ cut lies below σ
     rng = np.random.default_rng(seed)
     X = rng.standard_normal((n, b))
     if dtype.kind == "c":
@@ -540,17 +552,21 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
         return theta[order], out
 
     def ritz(c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Ritz values (the wanted ones first: descending |θ|, or the ν most negative and
-        then descending θ with ``below``), vectors and residual norms of the basis
-        V[:, :c], whose residual block V[:, c:c + b] couples through T[c:c + b]."""
+        """Ritz values (the wanted ones first: descending |θ|, or with ``floor`` those of
+        the levels below σ and then descending positive θ), vectors and residual norms of
+        the basis V[:, :c], whose residual block V[:, c:c + b] couples through T[c:c + b]."""
         Tm = T[:c, :c]
         theta, S = np.linalg.eigh(0.5 * (Tm + Tm.conj().T))          # ascending θ
-        if below is None:
+        if floor is None:
             order = np.argsort(-np.abs(theta), kind="stable")
         else:
-            # the ν most negative first (Ritz values approach the negative eigenvalues from
-            # above, so these are the ones converging to the ν levels below σ), then the
-            # positive ones from the largest down
+            # those of levels below σ first (Ritz values in (cut, 0) belong to no level:
+            # none lies below the floor), then the positive ones from the largest down
+            below = int(np.count_nonzero(theta <= cut))
+            if below > nev:
+                # interlacing: at least this many levels lie below σ, so the nev lowest are
+                # all below it and not the ones Lanczos converges to first: stop now
+                raise ShiftAboveWanted(f"{below} levels below σ: σ above the wanted ones")
             order = np.concatenate([np.arange(below), np.arange(c - 1, below - 1, -1)])
         theta, S = theta[order], S[:, order]
         return theta, S, np.linalg.norm(T[c:c + b, c - b:c] @ S[c - b:c, :nev], axis=0)
@@ -689,14 +705,15 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
 
     ``level_spacing``: an estimate ΔE of the mean spacing of the low levels (Weyl's law on a
     surface of area A: ΔE = 2πħ²/(mA)). With it and no ``sigma`` the lanczos path first
-    shifts *into* the spectrum, σ = INTERIOR_SHIFT·ΔE·nev: the factorisation's inertia
-    (:meth:`ShiftInvert.negative_pivots`) counts the ν levels below σ, block Lanczos wants
-    those ν and the nev − ν lowest above σ, and the wanted levels (on both sides of σ) are
-    better separated from the unwanted (s = 1, 40,962-vertex icosphere: 200 instead of 288
-    solves below the spectrum). The result is accepted only if Lanczos found exactly ν
-    levels below σ — then the nev found are the lowest — and a test solve is backward
+    shifts *into* the spectrum, σ = INTERIOR_SHIFT·ΔE·nev, and block Lanczos wants the nev
+    lowest levels, on both sides of σ (``floor``), which are better separated from the
+    unwanted there (s = 1, 40,962-vertex icosphere: 200 instead of 288 solves below the
+    spectrum). The result is accepted only if the factorisation's inertia
+    (:meth:`ShiftInvert.negative_pivots`) counts exactly the ν levels Lanczos found below
+    σ — then the nev found are the lowest — and a test solve is backward
     stable; otherwise the solve is redone from σ below the spectrum (``info["interior"]``
-    says which). Only up to INTERIOR_LIMIT unknowns (the inertia copies L and U).
+    says which). Only up to INTERIOR_LIMIT unknowns (the inertia copies L and U, after the
+    iteration).
 
     ``threads``: threads for block Lanczos (default :func:`quantum.threads.thread_budget`,
     the available cores unless OMP_NUM_THREADS, OPENBLAS_NUM_THREADS or CURVEDSPIN_THREADS
@@ -735,10 +752,11 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
         w, v = eigensolve(H, M, k, sigma)
         return w, v
     with one_blas_thread():
-        # the inertia copies L and U (scipy keeps both as long as the factor), through the
-        # iteration: the price of wanting the nev lowest whatever σ (block_lanczos's below).
-        # Beyond INTERIOR_LIMIT unknowns the shift stays below the spectrum, where no copy
-        # is made, so the peak stays near the estimate (estimate_memory)
+        # the inertia copies L and U (scipy keeps both as long as the factor) once the
+        # basis is freed, so they reuse its memory: at 1,004,892 unknowns the peak was
+        # 6.71 GiB against 6.44 GiB below the spectrum (9.05 GiB with the copies made
+        # before the iteration). Beyond INTERIOR_LIMIT unknowns the copies could outgrow
+        # the basis, so the shift stays below
         if (level_spacing is not None and solver == "lanczos" and coords is not None
                 and sigma < 0 and level_spacing > 0 and n <= INTERIOR_LIMIT):
             found = _interior_solve(H, M, k, nev, INTERIOR_SHIFT * level_spacing * nev, tol,
@@ -781,28 +799,28 @@ def _interior_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigma: f
     record["backward_error"] = berr
     if not berr < 1e-12:
         return reject(f"backward error {berr:.1e}")
-    # the inertia first, as it picks the wanted Ritz values (block_lanczos's ``below``)
-    t2 = time.perf_counter()
-    below = op.negative_pivots()
-    record["levels_below"] = below
-    if below > nev:
-        return reject(f"{below} levels below σ: σ above the wanted ones")
-    t3 = time.perf_counter()
     lanczos: dict = {}
     try:
+        # the nev lowest levels (H ≥ 0: none below 0; the floor −σ/2 leaves room for the
+        # Ritz values of the lowest ones, which approach them from below)
         theta, v = block_lanczos(op, mass, nev, tol=tol or 1e-9, info=lanczos,
-                                 threads=threads, below=below)
-    except NotConverged as exc:
+                                 threads=threads, floor=-0.5 * sigma)
+    except (NotConverged, ShiftAboveWanted) as exc:
         return reject(str(exc))
-    t4 = time.perf_counter()
+    t2 = time.perf_counter()
+    # the inertia only now: its copies of L and U reuse the memory the basis has freed
+    below = op.negative_pivots()
     found_below = int(np.count_nonzero(theta < 0))
-    record["found_below"] = found_below
+    record.update(levels_below=below, found_below=found_below)
+    if below > nev:
+        return reject(f"{below} levels below σ: σ above the wanted ones")
     if found_below != below:
         return reject(f"found {found_below} of the {below} levels below σ")
     record["accepted"] = True
+    t3 = time.perf_counter()
     w, v = _refined(H, v, k)
     info.update(lanczos, factor_s=t1 - t0, fill=op.fill, ordering=op.ordering, sigma=sigma,
-                iterate_s=t4 - t3, inertia_s=t3 - t2, rayleigh_ritz_s=time.perf_counter() - t4)
+                iterate_s=t2 - t1, inertia_s=t3 - t2, rayleigh_ritz_s=time.perf_counter() - t3)
     return w, v
 
 

@@ -112,7 +112,7 @@ def _losing_one_level_below(real):
     """block_lanczos as if it had converged to a level above σ in place of one below."""
     def lossy(*args, **kwargs):
         theta, v = real(*args, **kwargs)
-        if kwargs.get("below"):                 # the interior attempt, not the fallback
+        if kwargs.get("floor") is not None:     # the interior attempt, not the fallback
             theta = theta.copy()
             theta[np.flatnonzero(theta < 0)[0]] *= -1
         return theta, v
@@ -142,11 +142,12 @@ def test_interior_shift_falls_back_when_it_cannot_prove_the_lowest(ico4, spacing
     assert np.max(np.abs(w - w_ref)) < 1e-10 * np.abs(w_ref).max()
 
 
-def test_the_inertia_picks_the_lowest_levels_where_the_nearest_to_sigma_are_not(ico4):
+def test_a_floor_gives_the_lowest_levels_where_the_nearest_to_sigma_are_not(ico4):
     """σ = 22, between the l = 6 (E = 20.5) and l = 7 (27.5) levels of s = 1: ν = 48 levels
     lie below it. The nev = 50 largest |θ| = 1/|λ − σ| are then the levels nearest σ (all
-    15 of l = 7 among them) and miss l = 1; with ``below`` = ν, block Lanczos wants the 48
-    below σ and the 2 lowest above it: the 50 lowest levels, as the dense solver has them."""
+    15 of l = 7 among them) and miss l = 1; with a floor (−σ/2, below the spectrum), block
+    Lanczos wants every level below σ and then the lowest above it: the 50 lowest levels,
+    as the dense solver has them."""
     H, M = assemble(ico4, 1)
     nev, sigma = 50, 22.0
     op = ShiftInvert(H, M, sigma, ico4.xyz)
@@ -154,15 +155,15 @@ def test_the_inertia_picks_the_lowest_levels_where_the_nearest_to_sigma_are_not(
     assert below == 48
     mass = M.diagonal().real
     w_ref = np.linalg.eigvalsh(H.toarray() / np.sqrt(np.outer(mass, mass)))[:nev]
-    theta, x = block_lanczos(op, mass, nev, tol=1e-10, below=below)
+    theta, x = block_lanczos(op, mass, nev, tol=1e-10, floor=-0.5 * sigma)
     lam = sigma + 1 / theta
     assert np.count_nonzero(theta < 0) == below
     assert np.max(np.abs(lam - w_ref)) < 1e-9 * w_ref[-1]
     assert np.allclose(x.conj().T @ (M @ x), np.eye(nev), atol=1e-10)
     theta_near, _ = block_lanczos(op, mass, nev, tol=1e-10)
     assert np.sort(sigma + 1 / theta_near)[0] > 2 * w_ref[0]      # the l = 1 level is missed
-    with pytest.raises(CurvedspinError, match="must lie in"):
-        block_lanczos(op, mass, nev, below=nev + 1)
+    with pytest.raises(CurvedspinError, match="must lie below the shift"):
+        block_lanczos(op, mass, nev, floor=sigma)
 
 
 def test_metis_ordering_beats_the_geometric_one_and_falls_back_without_pymetis(monkeypatch):
