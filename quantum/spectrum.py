@@ -710,10 +710,9 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
     unwanted there (s = 1, 40,962-vertex icosphere: 208 instead of 288 solves below the
     spectrum). The result is accepted only if the factorisation's inertia
     (:meth:`ShiftInvert.negative_pivots`) counts exactly the ν levels Lanczos found below
-    σ — then the nev found are the lowest — and a test solve is backward
-    stable; otherwise the solve is redone from σ below the spectrum (``info["interior"]``
-    says which). Only up to INTERIOR_LIMIT unknowns (the inertia copies L and U, after the
-    iteration).
+    σ — then the nev found are the lowest — and a test solve is backward stable; otherwise
+    the solve is redone from σ below the spectrum (``info["interior"]`` says which). Only
+    up to INTERIOR_LIMIT unknowns (the inertia copies L and U, after the iteration).
 
     ``threads``: threads for block Lanczos (default :func:`quantum.threads.thread_budget`,
     the available cores unless OMP_NUM_THREADS, OPENBLAS_NUM_THREADS or CURVEDSPIN_THREADS
