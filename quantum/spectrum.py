@@ -552,22 +552,32 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
         return theta[order], out
 
     def ritz(c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Ritz values (the wanted ones first: descending |θ|, or with ``floor`` those of
-        the levels below σ and then descending positive θ), vectors and residual norms of
-        the basis V[:, :c], whose residual block V[:, c:c + b] couples through T[c:c + b]."""
+        """Ritz values in the order a restart keeps them (the nev wanted first: descending
+        |θ|, or with ``floor`` those of the levels below σ and then descending positive θ,
+        then the Ritz values in (cut, 0) and the other positive ones), vectors and residual
+        norms of the basis V[:, :c], whose residual block V[:, c:c + b] couples through
+        T[c:c + b]."""
         Tm = T[:c, :c]
         theta, S = np.linalg.eigh(0.5 * (Tm + Tm.conj().T))          # ascending θ
         if floor is None:
             order = np.argsort(-np.abs(theta), kind="stable")
         else:
-            # those of levels below σ first (Ritz values in (cut, 0) belong to no level:
-            # none lies below the floor), then the positive ones from the largest down
             below = int(np.count_nonzero(theta <= cut))
             if below > nev:
                 # interlacing: at least this many levels lie below σ, so the nev lowest are
                 # all below it and not the ones Lanczos converges to first: stop now
                 raise ShiftAboveWanted(f"{below} levels below σ: σ above the wanted ones")
-            order = np.concatenate([np.arange(below), np.arange(c - 1, below - 1, -1)])
+            # those of levels below σ (a Ritz value in (cut, 0) belongs to no level: none
+            # lies below the floor), the largest positive ones up to nev, then those in
+            # (cut, 0), nearest cut first: a level below σ looks like that while its Ritz
+            # value still descends towards it (interlacing, at the lower end), whereas the
+            # small positive ones are the unwanted levels' (a restart that kept those
+            # instead delayed two members of l = 4 on the icosphere, s = 1: 208 solves, not
+            # 200)
+            pos = np.arange(c - 1, below - 1, -1)[:int(np.count_nonzero(theta > 0))]
+            gap = np.arange(below, c - len(pos))
+            rest = max(0, nev - below)
+            order = np.concatenate([np.arange(below), pos[:rest], gap, pos[rest:]])
         theta, S = theta[order], S[:, order]
         return theta, S, np.linalg.norm(T[c:c + b, c - b:c] @ S[c - b:c, :nev], axis=0)
 

@@ -53,6 +53,38 @@ def test_flipped_orientation_reverses_the_spin_and_rotation_changes_nothing():
         assert np.max(np.abs(_spectrum(rotated, s) - ref)) < 1e-9 * ref.max()
 
 
+def test_obj_layouts_read_alike(tmp_path):
+    # the bulk reader (vertex lines, then face lines), the line-list reader (other records
+    # interleaved) and the record-by-record one (v//vn faces, negative indices) must agree
+    ico = icosphere(2)
+    write_mesh(tmp_path / "plain.obj", ico)
+    plain = (tmp_path / "plain.obj").read_text()
+    v_lines = [ln for ln in plain.splitlines() if ln.startswith("v ")]
+    f_lines = [ln for ln in plain.splitlines() if ln.startswith("f ")]
+    n = len(v_lines)
+    mixed = ["# made by hand", "o ico"]
+    for i, ln in enumerate(v_lines):
+        mixed += [ln, f"vn {ln[2:]}"] if i % 7 else [ln]
+    mixed += ["s off"] + f_lines
+    slashes = [f"f {a}//{a} {b}//{b} {c}//{c}"
+               for a, b, c in (ln.split()[1:] for ln in f_lines)]
+    negative = [" ".join(["f"] + [str(int(x) - n - 1) for x in ln.split()[1:]])
+                for ln in f_lines]
+    variants = {
+        "crlf": plain.replace("\n", "\r\n"),
+        "no-final-newline": plain.rstrip("\n"),
+        "mixed": "\n".join(mixed) + "\n",
+        "slashes": "\n".join(v_lines + slashes) + "\n",
+        "negative": "\n".join(v_lines + negative) + "\n",
+    }
+    for name, text in variants.items():
+        path = tmp_path / f"{name}.obj"
+        path.write_bytes(text.encode())
+        back = read_mesh(path)
+        assert np.array_equal(back.vertices, ico.vertices), name
+        assert np.array_equal(back.faces, ico.faces), name
+
+
 def _obj(tmp_path, text, name="bad.obj"):
     p = tmp_path / name
     p.write_text(text)

@@ -28,27 +28,52 @@ __all__ = ["read_mesh", "write_mesh", "MESH_FORMATS"]
 MESH_FORMATS = (".obj", ".off", ".ply", ".stl")
 
 
+def _numbers(text: bytes, dtype: type) -> np.ndarray | None:
+    """The whitespace-separated numbers of ``text``, None at the first that is not one."""
+    with warnings.catch_warnings():
+        # np.fromstring stops at the first bad number with a DeprecationWarning
+        warnings.simplefilter("error")
+        try:
+            return np.fromstring(text, dtype=dtype, sep=" ")
+        except (ValueError, DeprecationWarning):
+            return None
+
+
+def _records(block: bytes, tag: bytes) -> int | None:
+    """The number of lines of ``block`` if every one is a ``tag`` record and ``tag``
+    occurs nowhere else in it (then dropping the tags leaves only the numbers), else None."""
+    lines = block.count(b"\n") + (not block.endswith(b"\n"))
+    return lines if block.count(tag) == lines == block.count(b"\n" + tag + b" ") + 1 else None
+
+
 def _read_obj_fast(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
     """The common OBJ case in bulk (numpy parses the numbers): only ``v x y z`` and
     ``f i j k`` lines with positive indices, comments and blank lines, other records
     (vt, vn, o, g, s, usemtl, ...) ignored. None for anything else: the line-by-line reader
     then handles it and names the bad line. 25× faster on a 10⁶-vertex file."""
     with open(path, "rb") as fh:
-        lines = fh.read().splitlines()
+        data = fh.read()
+    # the usual layout, all the vertices and then all the faces and nothing else, as two
+    # slices of the file with the tags blanked out: no list of lines (0.05 s instead of
+    # 0.2 s at 40,962 vertices)
+    split = data.find(b"\nf ") + 1
+    vs, fs = data[:split], data[split:]
+    if split and vs.startswith(b"v ") and b"-" not in fs and b"/" not in fs:
+        nv, nf = _records(vs, b"v"), _records(fs, b"f")
+        if nv is not None and nf is not None:
+            V, F = _numbers(vs.replace(b"v", b" "), float), _numbers(fs.replace(b"f", b" "),
+                                                                      np.int64)
+            if (V is not None and F is not None and V.size == 3 * nv and F.size == 3 * nf
+                    and F.min() >= 1):
+                return V.reshape(-1, 3), F.reshape(-1, 3) - 1
+    lines = data.splitlines()
     vl = [ln[2:] for ln in lines if ln.startswith(b"v ")]
     fl = [ln[2:] for ln in lines if ln.startswith(b"f ")]
     nv, nf, vs, fs = len(vl), len(fl), b" ".join(vl), b" ".join(fl)
     if b"/" in fs or b"#" in fs or b"-" in fs or b"#" in vs:
         return None
-    with warnings.catch_warnings():
-        # np.fromstring stops at the first bad number with a DeprecationWarning
-        warnings.simplefilter("error")
-        try:
-            V = np.fromstring(vs, dtype=float, sep=" ")
-            F = np.fromstring(fs, dtype=np.int64, sep=" ")
-        except (ValueError, DeprecationWarning):
-            return None
-    if V.size != 3 * nv or F.size != 3 * nf or (F.size and F.min() < 1):
+    V, F = _numbers(vs, float), _numbers(fs, np.int64)
+    if V is None or F is None or V.size != 3 * nv or F.size != 3 * nf or (F.size and F.min() < 1):
         return None
     return V.reshape(-1, 3), F.reshape(-1, 3) - 1
 
