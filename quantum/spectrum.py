@@ -33,7 +33,7 @@ Solver choice (measured on this machine, 2 cores, scipy 1.17; numbers in README,
   1e-12) and the pivots' signs give, by Sylvester's law of inertia, the number ν of levels
   below σ. Lanczos wants the nev lowest λ = σ + 1/θ, on both sides of σ (block_lanczos's
   ``floor``: every Ritz value θ < 0 of a level λ ≥ −σ/2, then the largest positive θ), which
-  are better separated from the unwanted ones (θ → 0⁺) than below the spectrum: 192–208
+  are better separated from the unwanted ones (θ → 0⁺) than below the spectrum: 192–200
   instead of 288–296 solves at 40,962 vertices (s = 0, 1). The result stands only if
   Lanczos found exactly ν below σ, else the solve is redone below the spectrum. (Choosing
   the nev largest |θ| instead, the previous rule, needs σ below about half the nev-th
@@ -96,7 +96,7 @@ INTERIOR_LIMIT = 2_000_000   # unknowns up to which the shift may go into the sp
 # σ = INTERIOR_SHIFT × the Weyl estimate of the nev-th level (lowest_eigenpairs). With the
 # nev lowest levels wanted (block_lanczos's ``floor``), solves at 40,962
 # vertices, nev = 62, against 0.4 with the nev largest |θ|: s = 0, 1, 2 on the icosphere
-# 192 / 208 / 240 against 240 / 232 / 312; spheroid (c = 0.5) s = 0, 1 232 / 200 against
+# 192 / 200 / 240 against 240 / 232 / 312; spheroid (c = 0.5) s = 0, 1 232 / 200 against
 # 288 / 272; torus (1, 0.4; 50,400) 208 / 248 against 280 / 288; spot.obj s = 1 200 against
 # 256. 0.6 and 0.7 were within ±8 % of it, 0.9 put more than nev levels below σ.
 INTERIOR_SHIFT = 0.65
@@ -717,7 +717,7 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
     surface of area A: ΔE = 2πħ²/(mA)). With it and no ``sigma`` the lanczos path first
     shifts *into* the spectrum, σ = INTERIOR_SHIFT·ΔE·nev, and block Lanczos wants the nev
     lowest levels, on both sides of σ (``floor``), which are better separated from the
-    unwanted there (s = 1, 40,962-vertex icosphere: 208 instead of 288 solves below the
+    unwanted there (s = 1, 40,962-vertex icosphere: 200 instead of 288 solves below the
     spectrum). The result is accepted only if the factorisation's inertia
     (:meth:`ShiftInvert.negative_pivots`) counts exactly the ν levels Lanczos found below
     σ — then the nev found are the lowest — and a test solve is backward stable; otherwise
