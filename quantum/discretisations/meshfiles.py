@@ -54,8 +54,8 @@ def _read_obj_fast(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
     with open(path, "rb") as fh:
         data = fh.read()
     # the usual layout, all the vertices and then all the faces and nothing else, as two
-    # slices of the file with the tags blanked out: no list of lines (0.05 s instead of
-    # 0.2 s at 40,962 vertices)
+    # slices of the file with the tags blanked out: no list of lines (0.10 s instead of
+    # 0.17 s at 40,962 vertices)
     split = data.find(b"\nf ") + 1
     vs, fs = data[:split], data[split:]
     if split and vs.startswith(b"v ") and b"-" not in fs and b"/" not in fs:
