@@ -94,12 +94,21 @@ SOLVERS = ("auto", "lanczos", "arpack", "dense", "slepc")
 STALL_TOL = 1e-8   # block Lanczos: a stalled residual (relative to θ_max) accepted below this
 INTERIOR_LIMIT = 2_000_000   # unknowns up to which the shift may go into the spectrum
 # σ = INTERIOR_SHIFT × the Weyl estimate of the nev-th level (lowest_eigenpairs). With the
-# nev lowest levels wanted (block_lanczos's ``floor``), solves at 40,962
-# vertices, nev = 62, against 0.4 with the nev largest |θ|: s = 0, 1, 2 on the icosphere
-# 192 / 200 / 240 against 240 / 232 / 312; spheroid (c = 0.5) s = 0, 1 232 / 200 against
-# 288 / 272; torus (1, 0.4; 50,400) 208 / 248 against 280 / 288; spot.obj s = 1 200 against
-# 256. 0.6 and 0.7 were within ±8 % of it, 0.9 put more than nev levels below σ.
+# nev lowest levels wanted (block_lanczos's ``floor``), solves at 40,962 vertices, nev = 62
+# (restarts keeping nev + 1 blocks), against 0.4 with the nev largest |θ|: s = 0, 1, 2 on
+# the icosphere 192 / 200 / 240 against 240 / 232 / 312; spheroid (c = 0.5) s = 0, 1
+# 232 / 200 against 288 / 272; torus (1, 0.4; 50,400) 208 / 248 against 280 / 288; spot.obj
+# s = 1 200 against 256. 0.6 and 0.7 were within ±8 % of it, 0.9 put more than nev levels
+# below σ.
 INTERIOR_SHIFT = 0.65
+# block Lanczos keeps nev + RESTART_KEEP blocks of Ritz vectors at a thick restart: the
+# unwanted ones nearest the wanted carry convergence on, and with 3 instead of 1 the solves
+# for 50 pairs (nev = 62, basis 128) fell on every test problem but one: interior shift
+# 1720 → 1624 over the eight of the README's table (torus s = 1 248 → 200, spheroid s = 0
+# 232 → 192, icosphere s = 2 240 → 256); below the spectrum icosphere s = 1 296 → 280,
+# torus s = 1 384 → 296, spot.obj 312 → 280, and 10 pairs 8–20 % fewer. 4 blocks gave 1608
+# (more restarts of a fuller basis, no faster)
+RESTART_KEEP = 3
 
 
 def nested_dissection(xyz: np.ndarray, A: sps.spmatrix, leaf: int = 32) -> np.ndarray:
@@ -477,15 +486,16 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
     Thick-restart block Lanczos (Krylov–Schur form) with full re-orthogonalisation (the
     recurrence's own blocks, then one classical Gram–Schmidt pass over the whole basis, a
     second where the DGKS criterion asks; with ``pair``, the whole-basis pass runs every
-    other step on two blocks at once, :func:`_settle`): a basis of up to m ≈ 2·nev vectors is grown
-    ``block`` vectors at a time; after Rayleigh–Ritz on the projected matrix its nev + block
-    best Ritz vectors and the residual block are kept. Converged when every wanted Ritz pair has
-    ‖T y − θ y‖ ≤ tol·|θ| (tested after every block once the basis holds nev + 2 blocks, so
-    the iteration stops mid-cycle). Returns (θ in ascending order of λ = σ + 1/θ, the vectors
-    x = D⁻¹y of Hψ = λMψ), x M-orthonormal. It runs in the factor's ordering (``op.perm``,
-    :meth:`ShiftInvert.solve_ordered`), so no solve permutes; x is in the original one.
-    ``threads`` > 1 splits each block solve by columns and the basis products by rows
-    (:class:`_Products`); the pairs change only by rounding.
+    other step on two blocks at once, :func:`_settle`): a basis of up to m ≈ 2·nev vectors
+    is grown ``block`` vectors at a time; after Rayleigh–Ritz on the projected matrix its
+    nev + 3·block best Ritz vectors and the residual block are kept (RESTART_KEEP).
+    Converged when every wanted Ritz pair has ‖T y − θ y‖ ≤ tol·|θ| (tested after every
+    block once the basis holds nev + 2 blocks, so the iteration stops mid-cycle). Returns (θ
+    in ascending order of λ = σ + 1/θ, the vectors x = D⁻¹y of Hψ = λMψ), x M-orthonormal.
+    It runs in the factor's ordering (``op.perm``, :meth:`ShiftInvert.solve_ordered`), so no
+    solve permutes; x is in the original one. ``threads`` > 1 splits each block solve by
+    columns and the basis products by rows (:class:`_Products`); the pairs change only by
+    rounding.
     """
     n = op.shape[0]
     d = np.sqrt(np.asarray(mass, dtype=float))
@@ -494,7 +504,7 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
         d = d[perm]
     dtype = np.result_type(op.dtype, np.float64)
     b = max(1, min(block, n // 4))
-    keep = nev + b
+    keep = nev + RESTART_KEEP * b
     m = max(int(basis_factor * nev), keep + 4 * b)
     m = min(b * (-(-m // b)), n - b)
     if keep + b > m:
@@ -679,7 +689,7 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
                 return converged(cols, theta, S)
             # thick restart: Ritz vectors, then the residual block; T in arrow form. The kept
             # set must not cut a cluster of close Ritz values (convergence stalls there)
-            p = nev + b
+            p = keep
             while p < cols - 3 * b and abs(theta[p - 1]) - abs(theta[p]) < 1e-3 * abs(theta[p - 1]):
                 p += 1
             prod.panel_product(V, cols, S[:, :p])
