@@ -58,18 +58,15 @@ def _read_obj_fast(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
     # 0.17 s at 40,962 vertices)
     split = data.find(b"\nf ") + 1
     vs, fs = data[:split], data[split:]
-    if split and vs.startswith(b"v ") and b"-" not in fs and b"/" not in fs:
-        nv, nf = _records(vs, b"v"), _records(fs, b"f")
-        if nv is not None and nf is not None:
-            V, F = _numbers(vs.replace(b"v", b" "), float), _numbers(fs.replace(b"f", b" "),
-                                                                      np.int64)
-            if (V is not None and F is not None and V.size == 3 * nv and F.size == 3 * nf
-                    and F.min() >= 1):
-                return V.reshape(-1, 3), F.reshape(-1, 3) - 1
-    lines = data.splitlines()
-    vl = [ln[2:] for ln in lines if ln.startswith(b"v ")]
-    fl = [ln[2:] for ln in lines if ln.startswith(b"f ")]
-    nv, nf, vs, fs = len(vl), len(fl), b" ".join(vl), b" ".join(fl)
+    nv = _records(vs, b"v") if split and vs.startswith(b"v ") else None
+    nf = _records(fs, b"f") if nv is not None else None
+    if nf is not None:
+        vs, fs = vs.replace(b"v", b" "), fs.replace(b"f", b" ")
+    else:
+        lines = data.splitlines()
+        vl = [ln[2:] for ln in lines if ln.startswith(b"v ")]
+        fl = [ln[2:] for ln in lines if ln.startswith(b"f ")]
+        nv, nf, vs, fs = len(vl), len(fl), b" ".join(vl), b" ".join(fl)
     if b"/" in fs or b"#" in fs or b"-" in fs or b"#" in vs:
         return None
     V, F = _numbers(vs, float), _numbers(fs, np.int64)
