@@ -153,13 +153,15 @@ def eigensolve(H, M, k: int, sigma: float, *, nproc: int | None = None,
     """
     import scipy.linalg as sla
 
+    from .spectrum import buffered_pairs
+
     n = H.shape[0]
     if not 1 <= k < n:
         raise CurvedspinError(f"k must be between 1 and {n - 1} for SLEPc, got {k}")
     check_available()
     if nproc is None:
         nproc = int(os.environ.get("CURVEDSPIN_SLEPC_NPROC", "1"))
-    nev = min(n - 1, k + max(6, k // 4))
+    nev = min(n - 1, buffered_pairs(k, block=False))
     _, env = _environment()
     with tempfile.TemporaryDirectory(prefix="curvedspin-slepc-") as tmp:
         write_problem(H, M, tmp)
@@ -184,7 +186,7 @@ def _main(argv: list[str] | None = None) -> int:
     """``python -m quantum.slepc``: assemble a mesh or catalogue problem and solve it."""
     from quantum.bundle import assemble
     from quantum.discretisations import discretise, mesh_bundle
-    from quantum.spectrum import default_shift
+    from quantum.spectrum import buffered_pairs, default_shift
     from quantum.spin import parse_spin
 
     p = argparse.ArgumentParser(prog="python -m quantum.slepc", description=__doc__.split("\n")[0])
@@ -213,7 +215,7 @@ def _main(argv: list[str] | None = None) -> int:
         if args.write is not None:
             args.write.mkdir(parents=True, exist_ok=True)
             write_problem(H, M, args.write)
-            nev = args.k + max(6, args.k // 4)
+            nev = buffered_pairs(args.k, block=False)
             _, env = _environment()
             dirs = f"PETSC_DIR={env['PETSC_DIR']} SLEPC_DIR={env['SLEPC_DIR']}"
             print(dirs, " ".join(worker_command(args.write, nev, sigma, args.nproc or 1)))

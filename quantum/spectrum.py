@@ -61,7 +61,7 @@ from classical.errors import CurvedspinError
 
 from .threads import one_blas_thread, thread_budget
 
-__all__ = ["Multiplet", "lowest_eigenpairs", "group_multiplets", "default_shift",
+__all__ = ["Multiplet", "lowest_eigenpairs", "group_multiplets", "default_shift", "buffered_pairs",
            "block_lanczos", "nested_dissection", "fill_reducing_order", "ShiftInvert",
            "DENSE_LIMIT", "SOLVERS"]
 
@@ -90,6 +90,21 @@ def default_shift(H: sps.spmatrix, M: sps.spmatrix) -> float:
     return -0.01 * trH / (n * trM) if trH > 0 else -1e-3
 
 
+def buffered_pairs(k: int, block: bool = True) -> int:
+    """nev: how many pairs an iterative solver converges to return the k lowest.
+
+    A Krylov method can miss a member of the (2l+1)-fold cluster that the k-th level cuts
+    through (seen with ARPACK on the mesh, s = 3/2, k = 20): the buffer makes the k-th value
+    the k-th of a converged, larger set. Single-vector Krylov methods (ARPACK, SLEPc) find
+    a degenerate space's members only through rounding and keep k + max(6, k/4); block
+    Lanczos (``block``) holds whole irreducible representations in each block and keeps
+    k + max(6, k/8). For k = 50 that is 56 instead of 62 pairs: over the eight problems of
+    the README's solve table 1,504 instead of 1,624 solves, and a basis of 112 vectors
+    instead of 128 (RESTART_KEEP).
+    """
+    return k + max(6, k // (8 if block else 4))
+
+
 SOLVERS = ("auto", "lanczos", "arpack", "dense", "slepc")
 STALL_TOL = 1e-8   # block Lanczos: a stalled residual (relative to θ_max) accepted below this
 INTERIOR_LIMIT = 2_000_000   # unknowns up to which the shift may go into the spectrum
@@ -109,6 +124,24 @@ INTERIOR_SHIFT = 0.65
 # torus s = 1 384 → 296, spot.obj 312 → 280, and 10 pairs 8–20 % fewer. 4 blocks gave 1608
 # (more restarts of a fuller basis, no faster)
 RESTART_KEEP = 3
+# block Lanczos's basis holds up to BASIS_FACTOR·nev vectors before a thick restart. With
+# nev = 56 (50 pairs, buffered_pairs) 3.0 gives 168 vectors and one restart on the test
+# problems, 2.0 gave 112 and three: minimum CPU time of 7 interleaved iterations on one
+# thread 2.32 against 2.47 s (icosphere, s = 1), 2.26 against 2.50 (s = 0), 2.78 against
+# 3.22 (torus, s = 1), the restarts' panel products (0.085 s each at 40,962 vertices)
+# outweighing the longer Gram–Schmidt. With nev = 62 and 2.0 (the earlier rule) 2.55, 2.49
+# and 3.11 s
+BASIS_FACTOR = 3.0
+
+
+def krylov_basis(nev: int, n: int, block: int = 8,
+                 basis_factor: float = BASIS_FACTOR) -> tuple[int, int, int]:
+    """Block Lanczos's sizes for nev wanted pairs of n unknowns: (block b, Ritz vectors kept
+    at a restart, basis m before a restart); the basis array holds m + b vectors."""
+    b = max(1, min(block, n // 4))
+    keep = nev + RESTART_KEEP * b
+    m = max(int(basis_factor * nev), keep + 4 * b)
+    return b, keep, min(b * (-(-m // b)), n - b)
 
 
 def nested_dissection(xyz: np.ndarray, A: sps.spmatrix, leaf: int = 32) -> np.ndarray:
@@ -469,7 +502,7 @@ def _settle(V: np.ndarray, T: np.ndarray, old: int, b: int, prod: _Products,
 
 def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8,
                   tol: float = 1e-10, max_restarts: int = 100, seed: int = 20261212,
-                  info: dict | None = None, basis_factor: float = 2.0, pair: bool = True,
+                  info: dict | None = None, basis_factor: float = BASIS_FACTOR, pair: bool = True,
                   threads: int = 1, floor: float | None = None
                   ) -> tuple[np.ndarray, np.ndarray]:
     """The nev wanted eigenpairs of the Hermitian T = D A⁻¹ D (D = M^{1/2} diagonal), θ =
@@ -486,9 +519,10 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
     Thick-restart block Lanczos (Krylov–Schur form) with full re-orthogonalisation (the
     recurrence's own blocks, then one classical Gram–Schmidt pass over the whole basis, a
     second where the DGKS criterion asks; with ``pair``, the whole-basis pass runs every
-    other step on two blocks at once, :func:`_settle`): a basis of up to m ≈ 2·nev vectors
-    is grown ``block`` vectors at a time; after Rayleigh–Ritz on the projected matrix its
-    nev + 3·block best Ritz vectors and the residual block are kept (RESTART_KEEP).
+    other step on two blocks at once, :func:`_settle`): a basis of up to m ≈ 3·nev vectors
+    (:func:`krylov_basis`) is grown ``block`` vectors at a time; after Rayleigh–Ritz on the
+    projected matrix its nev + 3·block best Ritz vectors and the residual block are kept
+    (RESTART_KEEP).
     Converged when every wanted Ritz pair has ‖T y − θ y‖ ≤ tol·|θ| (tested after every
     block once the basis holds nev + 2 blocks, so the iteration stops mid-cycle). Returns (θ
     in ascending order of λ = σ + 1/θ, the vectors x = D⁻¹y of Hψ = λMψ), x M-orthonormal.
@@ -503,10 +537,7 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
     if perm is not None:
         d = d[perm]
     dtype = np.result_type(op.dtype, np.float64)
-    b = max(1, min(block, n // 4))
-    keep = nev + RESTART_KEEP * b
-    m = max(int(basis_factor * nev), keep + 4 * b)
-    m = min(b * (-(-m // b)), n - b)
+    b, keep, m = krylov_basis(nev, n, block, basis_factor)
     if keep + b > m:
         raise CurvedspinError(f"{nev} eigenpairs of {n} unknowns: too many for block "
                               "Lanczos (use the dense solver)")
@@ -761,10 +792,7 @@ def lowest_eigenpairs(H: sps.spmatrix, M: sps.spmatrix, k: int, *,
         return w, v
     if sigma is None:
         sigma = default_shift(H, M)
-    # a few eigenpairs beyond k: a Krylov method can miss a member of the (2l+1)-fold
-    # cluster that the k-th level cuts through (seen with ARPACK on the mesh, s = 3/2,
-    # k = 20); the buffer makes the k-th value the k-th of a converged, larger set
-    nev = min(n - 2, k + max(6, k // 4))
+    nev = min(n - 2, buffered_pairs(k, block=solver == "lanczos"))
     if solver == "slepc":
         from .slepc import eigensolve
 

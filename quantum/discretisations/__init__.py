@@ -89,8 +89,9 @@ def estimate_dof(manifold: Manifold | None, method: str, resolution: int) -> int
 # calibration of estimate_memory (README, "Eigen-solver"): peak RSS (getrusage, /usr/bin/time
 # -v) of `curvedspin eigs --mesh FILE --spin 1 --k 50` (lanczos, METIS ordering) was 411 MiB /
 # 1.43 GiB / 6.44 GiB at 40,962 / 163,842 / 1,004,892 vertices. Beyond the Krylov basis
-# (2·nev + 16 vectors: restarts are in place) it grows like N·(165·log₂N + 3800) bytes: LU
-# fill ∝ N log N, plus the mesh, halfedge, bundle and matrix arrays, and up to 500,000
+# (m + b vectors, spectrum.krylov_basis, as restarts are in place; 2·nev + 16 when this was
+# fitted) it grows like N·(165·log₂N + 3800) bytes: LU fill ∝ N log N, plus the mesh,
+# halfedge, bundle and matrix arrays, and up to 500,000
 # unknowns the copy of U that the interior shift's inertia check makes; fitted at the two
 # smaller sizes, so it overestimates the 10⁶ solve (10.4 against 6.4 GiB), 10% margin on top
 _BYTES_BASE = 80e6               # interpreter, numpy/scipy
@@ -103,10 +104,12 @@ def estimate_memory(dof: int, k: int, complex_valued: bool = True) -> int:
     """Bytes at the peak of a k-eigenpair block-Lanczos solve of a mesh with ``dof``
     unknowns (the calibration above; a real problem, s = 0, counts its Krylov basis at 8
     bytes per entry and is otherwise assumed as large: not measured separately)."""
+    from ..spectrum import buffered_pairs, krylov_basis
+
     value = 16 if complex_valued else 8
-    nev = k + max(6, k // 4)
+    b, _, m = krylov_basis(buffered_pairs(k), dof)
     per_dof = _BYTES_PER_DOF_LOG2 * math.log2(max(dof, 2)) + _BYTES_PER_DOF
-    return int(1.1 * (_BYTES_BASE + dof * (per_dof + value * (2 * nev + 16))))
+    return int(1.1 * (_BYTES_BASE + dof * (per_dof + value * (m + b))))
 
 
 def available_memory() -> int:
