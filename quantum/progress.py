@@ -15,9 +15,28 @@ if TYPE_CHECKING:
 __all__ = ["progress"]
 
 
-def progress(total: int, quiet: bool, desc: str) -> tqdm:
-    """A tqdm bar of ``total`` steps on stderr (a context manager; closes itself)."""
+class _Silent:
+    """The part of tqdm's interface the loops use, doing nothing: a quiet or piped run then
+    never imports tqdm (15 ms of a 4-second command)."""
+
+    def __enter__(self) -> _Silent:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    def update(self, n: float = 1) -> None:
+        return None
+
+    def close(self) -> None:
+        return None
+
+
+def progress(total: int, quiet: bool, desc: str) -> tqdm | _Silent:
+    """A tqdm bar of ``total`` steps on stderr (a context manager; closes itself), or a
+    silent stand-in when ``quiet`` or stderr is not a terminal."""
+    if quiet or not sys.stderr.isatty():
+        return _Silent()
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, disable=quiet or not sys.stderr.isatty(),
-                leave=False, file=sys.stderr)
+    return tqdm(total=total, desc=desc, leave=False, file=sys.stderr)
