@@ -94,25 +94,18 @@ class TriangleMesh:
         if rep.size:
             f = int(rep[0] // 3)
             raise MeshError(f"face {f} repeats vertex {int(tail[rep[0]])}")
-        lo, hi = np.minimum(tail, head), np.maximum(tail, head)
-        undirected = lo * n + hi
-        uniq, inv, count = np.unique(undirected, return_inverse=True, return_counts=True)
-        if np.any(count > 2):
-            e = int(np.flatnonzero(count > 2)[0])
-            raise MeshError(f"edge ({int(uniq[e] // n)}, {int(uniq[e] % n)}) is shared by "
-                            f"{int(count[e])} faces (not a manifold)")
-        key = tail * n + head
-        order = np.argsort(key, kind="stable")
-        sk = key[order]
-        dup = np.flatnonzero(sk[1:] == sk[:-1])
-        if dup.size:
-            h1, h2 = order[dup[0]], order[dup[0] + 1]
-            raise MeshError(f"faces {h1 // 3} and {h2 // 3} both traverse edge "
-                            f"({tail[h1]}, {head[h1]}) in the same direction: the mesh is "
-                            "not consistently oriented")
-        rev = head * n + tail
-        pos = np.minimum(np.searchsorted(sk, rev), len(sk) - 1)
-        return np.where(sk[pos] == rev, order[pos], -1)
+        undirected = np.minimum(tail, head) * n + np.maximum(tail, head)
+        # one sort: on an oriented manifold the halfedges of an edge come in consecutive
+        # pairs of opposite direction (_edge_problem's searches only name what is wrong)
+        order = np.argsort(undirected, kind="stable")
+        su = undirected[order]
+        pair = su[1:] == su[:-1]
+        a, b = order[:-1][pair], order[1:][pair]
+        if np.any(pair[1:] & pair[:-1]) or np.any(tail[a] != head[b]):
+            raise MeshError(_edge_problem(tail, head, n))
+        twin = np.full(len(tail), -1, dtype=np.int64)
+        twin[a], twin[b] = b, a
+        return twin
 
     @cached_property
     def boundary_vertices(self) -> np.ndarray:
@@ -268,6 +261,23 @@ def geodesic_sphere(frequency: int, radius: float = 1.0) -> TriangleMesh:
     V /= np.linalg.norm(V, axis=1, keepdims=True)
     # each face's corners were listed in the icosahedron face's orientation: outward
     return TriangleMesh(radius * V, rank[inv.reshape(-1)][F])
+
+
+def _edge_problem(tail: np.ndarray, head: np.ndarray, n: int) -> str:
+    """What makes the halfedges (tail → head) no oriented manifold: the first edge of more
+    than two faces, else the first edge two faces traverse in the same direction."""
+    undirected = np.minimum(tail, head) * n + np.maximum(tail, head)
+    uniq, count = np.unique(undirected, return_counts=True)
+    if np.any(count > 2):
+        e = int(np.flatnonzero(count > 2)[0])
+        return (f"edge ({int(uniq[e] // n)}, {int(uniq[e] % n)}) is shared by "
+                f"{int(count[e])} faces (not a manifold)")
+    key = tail * n + head
+    order = np.argsort(key, kind="stable")
+    sk = key[order]
+    h1, h2 = (int(h) for h in order[np.flatnonzero(sk[1:] == sk[:-1])[0] + np.arange(2)])
+    return (f"faces {h1 // 3} and {h2 // 3} both traverse edge ({tail[h1]}, {head[h1]}) in "
+            "the same direction: the mesh is not consistently oriented")
 
 
 def _fans_per_vertex(mesh: TriangleMesh) -> np.ndarray:
