@@ -128,6 +128,27 @@ def test_bad_meshes_are_refused_with_one_line():
         mesh_bundle(TriangleMesh(V2, F2))
 
 
+def test_twins_and_corner_angles_agree_with_a_direct_computation():
+    """The one-sort halfedge pairing and the corner angles from the face areas, against a
+    dictionary of directed edges and per-corner arccos, on closed icospheres and random
+    pieces of them (boundaries: twin −1 exactly where the reversed edge is missing)."""
+    rng = np.random.default_rng(11)
+    for trial in range(40):
+        base = icosphere(int(rng.integers(0, 3)))
+        keep = rng.random(len(base.faces)) < (1.0 if trial < 3 else rng.uniform(0.4, 1.0))
+        m = TriangleMesh(base.vertices, base.faces[keep])
+        where = {(int(t), int(h)): i for i, (t, h) in enumerate(zip(m.tails, m.heads, strict=True))}
+        expect = [where.get((int(h), int(t)), -1) for t, h in zip(m.tails, m.heads, strict=True)]
+        assert np.array_equal(m.twin, expect), trial
+        V, F = m.vertices, m.faces
+        a = V[np.roll(F, -1, axis=1)] - V[F]
+        b = V[np.roll(F, 1, axis=1)] - V[F]
+        cos = np.einsum("fck,fck->fc", a, b) / (np.linalg.norm(a, axis=2)
+                                               * np.linalg.norm(b, axis=2))
+        # arccos loses digits only near 0 and π, far from an icosphere's angles
+        assert np.allclose(m.corner_angles, np.arccos(cos).reshape(-1), atol=1e-12, rtol=0)
+
+
 def test_fans_per_vertex_agree_with_a_graph_search():
     """Pointer doubling counts the fans round each vertex as connected components of the
     'next halfedge round the tail' links do: on random pieces of icospheres (boundaries,

@@ -208,6 +208,25 @@ def test_block_lanczos_meets_its_residual_test_for_every_pair(ico4, s):
     assert np.all(r <= 1.5 * tol * theta + 1e-13 * theta[0])
     assert np.allclose(x.conj().T @ (mass[:, None] * x), np.eye(40), atol=1e-12)
     assert info["solves"] % info["block"] == 0
+    # the vectors own their memory, nev columns of it: no view keeps the whole basis alive
+    assert x.flags.owndata and x.flags.f_contiguous and x.shape == (H.shape[0], 40)
+
+
+def test_lowest_eigenpairs_keep_only_the_buffered_pairs(ico4):
+    """The result's memory holds the nev = buffered_pairs(k) Ritz vectors only, not the
+    basis of krylov_basis's m + b vectors it was formed in, and block Lanczos's buffer is
+    smaller than the single-vector methods' (k + max(6, k/8) against k + max(6, k/4))."""
+    from quantum.spectrum import buffered_pairs, krylov_basis
+
+    assert [buffered_pairs(k) for k in (10, 50, 100)] == [16, 56, 112]
+    assert [buffered_pairs(k, block=False) for k in (10, 50, 100)] == [16, 62, 125]
+    H, M = assemble(ico4, 1)
+    info: dict = {}
+    _, v = lowest_eigenpairs(H, M, 50, coords=ico4.xyz, info=info)
+    owner = v if v.base is None else v.base
+    b, _, m = krylov_basis(56, H.shape[0])
+    assert info["basis"] == m and m + b > 56
+    assert owner.shape == (H.shape[0], 56)
 
 
 @pytest.mark.parametrize("renormalise", [1e-8, 0.0])
