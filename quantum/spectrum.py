@@ -61,9 +61,9 @@ from classical.errors import CurvedspinError
 
 from .threads import one_blas_thread, thread_budget
 
-__all__ = ["Multiplet", "lowest_eigenpairs", "group_multiplets", "default_shift", "buffered_pairs",
-           "block_lanczos", "nested_dissection", "fill_reducing_order", "ShiftInvert",
-           "DENSE_LIMIT", "SOLVERS"]
+__all__ = ["Multiplet", "lowest_eigenpairs", "group_multiplets", "default_shift",
+           "buffered_pairs", "krylov_basis", "block_lanczos", "nested_dissection",
+           "fill_reducing_order", "ShiftInvert", "DENSE_LIMIT", "SOLVERS"]
 
 DENSE_LIMIT = 1500
 
@@ -98,9 +98,9 @@ def buffered_pairs(k: int, block: bool = True) -> int:
     the k-th of a converged, larger set. Single-vector Krylov methods (ARPACK, SLEPc) find
     a degenerate space's members only through rounding and keep k + max(6, k/4); block
     Lanczos (``block``) holds whole irreducible representations in each block and keeps
-    k + max(6, k/8). For k = 50 that is 56 instead of 62 pairs: over the eight problems of
-    the README's solve table 1,504 instead of 1,624 solves, and a basis of 112 vectors
-    instead of 128 (RESTART_KEEP).
+    k + max(6, k/8). For k = 50 that is 56 instead of 62 pairs: with the basis of 3·nev
+    (BASIS_FACTOR) the eight problems of the README's solve table take 1,472 instead of
+    1,624 solves.
     """
     return k + max(6, k // (8 if block else 4))
 
@@ -593,8 +593,9 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
                 x[:, j] = col
         # the rest of V goes back to the allocator in place (realloc of the one F-ordered
         # buffer: no copy), so the vectors need no fresh memory: 9,000 fewer page faults at
-        # 40,962 vertices (s = 1, 56 pairs), ~0.9 GB less at the peak at 10⁶. refcheck=False
-        # since the views of V above (W, x, the closures') still count as references
+        # 40,962 vertices (s = 1, 56 pairs), a peak of 6.74 instead of 7.22 GiB at 1,004,892.
+        # refcheck=False since the views of V above (W, x, the closures') still count as
+        # references
         V.resize((n, nev), refcheck=False)
         return theta[order], V
 
