@@ -921,6 +921,9 @@ def _shift_invert_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigm
         except NotConverged as exc:       # never seen in the tests; ARPACK as a safety net
             info["fallback"] = f"arpack ({exc})"
     if v is None:
+        # ARPACK, also where lanczos fell back to it or M is not diagonal: its own, larger
+        # buffer (buffered_pairs), as a single-vector method
+        nev = max(nev, min(n - 2, buffered_pairs(k, block=False)))
         calls = [0]
 
         def matvec(x: np.ndarray) -> np.ndarray:
