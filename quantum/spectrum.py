@@ -226,13 +226,19 @@ class ShiftInvert:
 
     ``coords`` (node positions) select a nested-dissection ordering
     (:func:`fill_reducing_order`) and no pivoting (A is positive definite for σ below the
-    spectrum); without them, SuperLU's COLAMD with partial pivoting.
+    spectrum); without them, SuperLU's COLAMD with partial pivoting. Without pivoting the
+    solves run on :class:`quantum.trisolve.SupernodalLU`, the same L and U as supernodal
+    panels (2.5× faster for a block of 8 at 40,962 vertices, s = 1), where the kernel is
+    compiled; SuperLU's object is then freed (``fast`` says which).
     """
 
     def __init__(self, H: sps.spmatrix, M: sps.spmatrix, sigma: float,
                  coords: np.ndarray | None = None) -> None:
+        from .trisolve import SupernodalLU, available
+
         A = sps.csc_matrix(H - sigma * M)
         self.shape, self.dtype, self.sigma = A.shape, A.dtype, sigma
+        self.fast: SupernodalLU | None = None
         with one_blas_thread():
             if coords is None:
                 self.perm, self.ordering = None, "COLAMD"
@@ -242,53 +248,80 @@ class ShiftInvert:
                 self.perm, self.iperm = p, np.argsort(p)
                 self.lu = spla.splu(sps.csc_matrix(A[p][:, p]), permc_spec="NATURAL",
                                     diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+        self._fill = int(self.lu.nnz)
+        self._pivoted = self.perm is None or bool(np.any(self.lu.perm_r != np.arange(A.shape[0])))
+        if not self._pivoted and available():
+            # SuperLU's object goes before the panels are made: the CSC copies of L and U
+            # (scipy's) and the panels are then the only copies, two at the peak, not three
+            L, U = self.lu.L, self.lu.U
+            lu, self.lu = self.lu, None
+            del lu
+            self.fast = SupernodalLU.from_factors(L, U)
+            del L, U
+            if self.fast is None:            # never seen: the factors did not qualify
+                with one_blas_thread():
+                    self.lu = spla.splu(sps.csc_matrix(A[self.perm][:, self.perm]),
+                                        permc_spec="NATURAL", diag_pivot_thresh=0.0,
+                                        options={"SymmetricMode": True})
 
     @property
     def fill(self) -> int:
         """Entries SuperLU stores for L and U (its supernodal storage, explicit zeros
         included; ``lu.L``/``lu.U`` would copy both factors just to count them)."""
-        return int(self.lu.nnz)
+        return self._fill
 
     @property
     def pivoted(self) -> bool:
         """Whether SuperLU pivoted (the COLAMD path, or a zero pivot it had to avoid)."""
-        return self.perm is None or bool(np.any(self.lu.perm_r != np.arange(self.shape[0])))
+        return self._pivoted
 
     def negative_pivots(self) -> int | None:
         """The number of eigenvalues of (H, M) below σ, from the factorisation's inertia.
 
         Without pivoting A = LU = L D Lᴴ with D = diag U, so by Sylvester's law of inertia
         (and M > 0) the negative pivots count the λ < σ. None where SuperLU did pivot: the
-        count is then unknown. It copies U (SuperLU exposes its diagonal no other way; scipy
-        makes and keeps the copies of L and U together, as long as the factor object: call
-        it once the big arrays are freed).
+        count is then unknown. On the supernodal path D is at hand; otherwise it copies U
+        (SuperLU exposes its diagonal no other way; scipy makes and keeps the copies of L
+        and U together, as long as the factor object: call it once the big arrays are freed).
         """
         if self.pivoted:
             return None
-        return int(np.count_nonzero(self.lu.U.diagonal().real < 0))
+        D = self.fast.diagonal if self.fast is not None else self.lu.U.diagonal()
+        return int(np.count_nonzero(D.real < 0))
+
+    def _solve(self, x: np.ndarray) -> np.ndarray:
+        return self.fast.solve(x) if self.fast is not None else self.lu.solve(x)
 
     def solve(self, x: np.ndarray) -> np.ndarray:
         """A⁻¹x (call it inside one-BLAS-thread context, as lowest_eigenpairs does)."""
         x = np.asarray(x, dtype=self.dtype)
         if self.perm is None:
-            return self.lu.solve(x)
+            return self._solve(x)
         if x.ndim == 2:
             # permute column by column into Fortran order, the layout SuperLU takes and
             # returns (x[perm] is C order: SuperLU would copy it, and the caller again)
             xp = np.empty(x.shape, dtype=self.dtype, order="F")
             for j in range(x.shape[1]):
                 xp[:, j] = x[self.perm, j]
-            y = self.lu.solve(xp)
+            y = self._solve(xp)
             for j in range(x.shape[1]):
                 xp[:, j] = y[self.iperm, j]
             return xp
-        return self.lu.solve(x[self.perm])[self.iperm]
+        return self._solve(x[self.perm])[self.iperm]
 
     def solve_ordered(self, x: np.ndarray) -> np.ndarray:
         """A⁻¹x with x and the result in the factor's own ordering (x[perm]; the identity on
         the COLAMD path): an iteration that runs in this ordering permutes nothing per solve.
         A block is best given in Fortran order, SuperLU's layout."""
-        return self.lu.solve(np.asarray(x, dtype=self.dtype))
+        return self._solve(np.asarray(x, dtype=self.dtype))
+
+    def solve_ordered_in_place(self, x: np.ndarray) -> None:
+        """x ← A⁻¹x in the factor's ordering, x a vector or a Fortran-ordered block of the
+        factor's dtype (a column range of block Lanczos's basis)."""
+        if self.fast is not None:
+            self.fast.solve_in_place(x)
+        else:
+            x[...] = self.lu.solve(x)
 
 
 def _diagonal_mass(M: sps.spmatrix) -> np.ndarray | None:
@@ -568,7 +601,9 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
         """W = D A⁻¹ D V[:, lo:lo + b], in place (W is Fortran-ordered)."""
         def part(j: np.ndarray) -> None:
             cs = slice(lo + j[0], lo + j[-1] + 1)
-            W[:, j[0]:j[-1] + 1] = op.solve_ordered(d[:, None] * V[:, cs])
+            Wj = W[:, j[0]:j[-1] + 1]
+            np.multiply(d[:, None], V[:, cs], out=Wj)
+            op.solve_ordered_in_place(Wj)
 
         if pool is None:
             part(parts[0])
