@@ -13,8 +13,10 @@ Solver choice (measured on this machine, 2 cores, scipy 1.17; numbers in README,
   then SuperLU with that ordering and no pivoting — 3.6M factor entries on the 40,962-vertex
   icosphere against 4.2M for the geometric ordering and 7.2M for COLAMD — and a thick-restart
   *block* Lanczos iteration on M^{1/2}A^{-1}M^{1/2} (M is diagonal) with full
-  re-orthogonalisation. The blocks make the solves 2–3× cheaper per vector (SuperLU's
-  multi-right-hand-side solve) and the orthogonalisation BLAS-3, and a block of b ≥ 6
+  re-orthogonalisation. The solves run on SuperLU's L and U held as supernodal panels
+  (:mod:`quantum.trisolve`, a compiled kernel: a block of 8 in 16 instead of SuperLU's 41 ms
+  at s = 1), where that is built. The blocks make the solves 2.5× cheaper per vector and the
+  orthogonalisation BLAS-3, and a block of b ≥ 6
   vectors resolves the exact degeneracies of symmetric meshes (icosahedral irreducible
   representations have dimension ≤ 6), which a single-vector Krylov method finds only through
   rounding; a multiplicity above the block size (8) could be missed. It is Hermitian for
@@ -23,9 +25,9 @@ Solver choice (measured on this machine, 2 cores, scipy 1.17; numbers in README,
   Ritz vectors are formed inside it by row panels, and the inertia's copies of L and U
   (which scipy keeps with the factor object for its lifetime) are made after the
   iteration, on memory the basis has freed (s = 1, 40,962 vertices: peak RSS 337 MiB
-  against 406 with them made first). Where the time goes there (50 pairs, one core): ~200
-  solves in blocks of 8, ~45 %; Gram–Schmidt against the basis, ~25 %; the rest restarts,
-  Cholesky QR, scaling.
+  against 406 with them made first; the supernodal path needs no copies). Where the time
+  goes there (50 pairs, one core, s = 1, 184 solves): the solves 0.41 s, Gram–Schmidt and
+  Cholesky QR 0.66 s, the restart's and the Ritz vectors' panel products 0.19 s.
 * Given a Weyl estimate of the level spacing (``level_spacing``; :mod:`quantum.solve` passes
   2πħ²/(m·area)), the lanczos path first shifts into the spectrum, σ = INTERIOR_SHIFT (0.65)
   × the estimated nev-th level. A is then indefinite; SuperLU still factors it without
@@ -251,11 +253,12 @@ class ShiftInvert:
         self._fill = int(self.lu.nnz)
         self._pivoted = self.perm is None or bool(np.any(self.lu.perm_r != np.arange(A.shape[0])))
         if not self._pivoted and available():
-            # SuperLU's object goes before the panels are made: the CSC copies of L and U
-            # (scipy's) and the panels are then the only copies, two at the peak, not three
+            # at most two copies of the factor at once: SuperLU's object goes as soon as scipy
+            # has copied L and U out, U's CSC as soon as it is transposed (the panels take U
+            # by rows), before the panels are made
             L, U = self.lu.L, self.lu.U
-            lu, self.lu = self.lu, None
-            del lu
+            self.lu = None
+            U = U.tocsr()
             self.fast = SupernodalLU.from_factors(L, U)
             del L, U
             if self.fast is None:            # never seen: the factors did not qualify
@@ -269,6 +272,16 @@ class ShiftInvert:
         """Entries SuperLU stores for L and U (its supernodal storage, explicit zeros
         included; ``lu.L``/``lu.U`` would copy both factors just to count them)."""
         return self._fill
+
+    @property
+    def triangular(self) -> str:
+        """Which code runs the solves: 'supernodal (avx2+fma)', 'supernodal (portable)' or
+        'SuperLU'."""
+        if self.fast is None:
+            return "SuperLU"
+        from .trisolve import instruction_set
+
+        return f"supernodal ({instruction_set()})"
 
     @property
     def pivoted(self) -> bool:
@@ -897,7 +910,8 @@ def _interior_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigma: f
     except (NotConverged, ShiftAboveWanted) as exc:
         return reject(str(exc))
     t2 = time.perf_counter()
-    # the inertia only now: its copies of L and U reuse the memory the basis has freed
+    # the inertia only now: on the SuperLU path its copies of L and U reuse the memory the
+    # basis has freed (the supernodal path has U's diagonal at hand)
     below = op.negative_pivots()
     found_below = int(np.count_nonzero(theta < 0))
     record.update(levels_below=below, found_below=found_below)
@@ -909,6 +923,7 @@ def _interior_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigma: f
     t3 = time.perf_counter()
     w, v = _refined(H, v, k)
     info.update(lanczos, factor_s=t1 - t0, fill=op.fill, ordering=op.ordering, sigma=sigma,
+                triangular=op.triangular,
                 iterate_s=t2 - t1, inertia_s=t3 - t2, rayleigh_ritz_s=time.perf_counter() - t3)
     return w, v
 
@@ -944,7 +959,8 @@ def _shift_invert_solve(H: sps.spmatrix, M: sps.spmatrix, k: int, nev: int, sigm
     use_nd = solver == "lanczos" and coords is not None and sigma < 0
     op = ShiftInvert(H, M, sigma, coords if use_nd else None)
     t1 = time.perf_counter()
-    info.update(factor_s=t1 - t0, fill=op.fill, ordering=op.ordering, sigma=sigma)
+    info.update(factor_s=t1 - t0, fill=op.fill, ordering=op.ordering, sigma=sigma,
+                triangular=op.triangular)
     v = theta = None
     if solver == "lanczos" and mass is not None:
         # residual 1e-9·θ for every pair: eigenvalue errors ≲ r²/gap, measured ≤ 2e-12

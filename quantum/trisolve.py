@@ -62,12 +62,14 @@ class SupernodalLU:
 
     @classmethod
     def from_factors(cls, L: sps.spmatrix, U: sps.spmatrix) -> SupernodalLU | None:
-        """Panels from L and U (``SuperLU.L`` and ``.U``, CSC); None if they do not qualify
+        """Panels from L and U (``SuperLU.L`` and ``.U``; U may come as CSR, the form the
+        panels take it in); None if they do not qualify
         or the kernel is not compiled. The supernodes are the runs of columns SuperLU lists
         alike (its own supernodes, up to its size limit)."""
         if _trisolve is None:
             return None
-        # U by rows (a transposition, 20–50 ms at 40,962 vertices); neither needs sorting
+        # U by rows (a transposition, 20–50 ms at 40,962 vertices, none if U comes as
+        # CSR); neither needs sorting
         L, U = sps.csc_matrix(L), sps.csr_matrix(U)
         n = L.shape[0]
         dtype = np.result_type(L.dtype, U.dtype)

@@ -207,9 +207,12 @@ def test_eigenpairs_without_the_kernel_are_the_same(ico3, monkeypatch):
     H, M = assemble(mesh_bundle(icosphere(4)), 1)
     xyz = mesh_bundle(icosphere(4)).xyz
     level = 2 * np.pi / M.diagonal().real.sum()
-    w_fast, _ = lowest_eigenpairs(H, M, 30, coords=xyz, level_spacing=level)
+    fast: dict = {}
+    w_fast, _ = lowest_eigenpairs(H, M, 30, coords=xyz, level_spacing=level, info=fast)
+    assert fast["triangular"] == ("SuperLU" if not trisolve.available()
+                                  else f"supernodal ({trisolve.instruction_set()})")
     monkeypatch.setattr(trisolve, "_trisolve", None)
-    info = {}
+    info: dict = {}
     w_slow, _ = lowest_eigenpairs(H, M, 30, coords=xyz, level_spacing=level, info=info)
-    assert info["interior"]["accepted"]
+    assert info["interior"]["accepted"] and info["triangular"] == "SuperLU"
     assert np.max(np.abs(w_fast - w_slow)) < 1e-11 * w_fast.max()
