@@ -8,9 +8,9 @@
  * row-major panel of w + |R_s| rows and w columns, for L and for U^T alike, and a block of
  * right-hand sides is held as row-major real and imaginary planes of 4 or 8 columns, so every
  * panel entry is one broadcast and a few 4-wide fused multiply-adds on rows that stay in
- * cache. On AVX2 + FMA (chosen at run time) that is 3.4x faster than SuperLU's solve of 8
- * vectors on the 40,962-vertex icosphere (s = 1); elsewhere the same code runs on the
- * portable vector width.
+ * cache. On AVX2 + FMA (chosen at run time) a block of 8 vectors on the 40,962-vertex
+ * icosphere (s = 1) takes 16 ms against SuperLU's 41, the copies in and out of the planes
+ * included; elsewhere the same code runs on the portable vector width.
  *
  * Data (built by quantum/trisolve.py; indices int32, the layout scipy's SuperLU exports):
  *   sn[ns + 1]   first column of each supernode (sn[ns] = n)
@@ -166,10 +166,14 @@ INSTANCES(base, )
 INSTANCES(avx2, __attribute__((target("avx2,fma"))))
 #endif
 
+static int forced_portable = 0;    /* tests: run the portable build on an AVX2 machine */
+
 static int use_avx2(void)
 {
 #ifdef HAVE_AVX2_CLONE
     static int cached = -1;
+    if (forced_portable)
+        return 0;
     if (cached < 0) {
         __builtin_cpu_init();
         cached = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
@@ -421,11 +425,23 @@ static PyObject *trisolve_simd(PyObject *self, PyObject *noargs)
     return PyUnicode_FromString(use_avx2() ? "avx2+fma" : "portable");
 }
 
+static PyObject *trisolve_force_portable(PyObject *self, PyObject *args)
+{
+    int flag;
+    if (!PyArg_ParseTuple(args, "p", &flag))
+        return NULL;
+    const int before = forced_portable;
+    forced_portable = flag;
+    return PyBool_FromLong(before);
+}
+
 static PyMethodDef methods[] = {
     {"solve", trisolve_solve, METH_VARARGS, "x <- U^-1 L^-1 x on the supernodal panels."},
     {"supernodes", trisolve_supernodes, METH_VARARGS, "Fundamental supernodes of L (CSC)."},
     {"scatter", trisolve_scatter, METH_VARARGS, "The panels of L (CSC) and U (CSR)."},
     {"simd", trisolve_simd, METH_NOARGS, "The instruction set the solves use."},
+    {"force_portable", trisolve_force_portable, METH_VARARGS,
+     "Use the portable build even where AVX2 is (for tests); returns the previous setting."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -6,7 +6,8 @@ small supernodes (mean width ~1.7 on a surface mesh's nested-dissection factor) 
 loops. :class:`SupernodalLU` keeps the same L and U — the solve is SuperLU's to rounding,
 with its backward error — as dense row-major panels, one per supernode, and solves a block as
 row-major planes of 4 or 8 columns with AVX2 fused multiply-adds where the CPU has them.
-Measured (40,962-vertex icosphere, s = 1, 8 vectors, one core): 13 against 44 ms.
+Measured (40,962-vertex icosphere, s = 1, 8 vectors, one core, minimum of 5): 16 against
+41 ms; s = 0, 7 against 22 ms.
 
 The kernel is an optional C extension: where it could not be built (no C compiler at
 install time), :func:`available` is False and SuperLU's solve serves, with the same results.

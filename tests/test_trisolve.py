@@ -34,7 +34,10 @@ def test_kernel_is_built_where_a_compiler_is():
     machine with a C compiler is a packaging fault, not a fallback."""
     if not _compiler():
         pytest.skip("no C compiler: the SuperLU fallback is the installed path")
-    assert trisolve.available()
+    assert trisolve.available(), (
+        f"quantum imported from {trisolve.__file__} has no compiled _trisolve: test the "
+        "installed package (`pytest`, not `python -m pytest` in the checkout) or build in "
+        "place (`pip install -e .`)")
     assert trisolve.instruction_set() in ("avx2+fma", "portable")
 
 
@@ -83,6 +86,27 @@ def test_solves_agree_with_superlu_for_every_block_width(ico3, s, k):
     xb, rb, bb = (x, ref, b) if k > 1 else (x[:, None], ref[:, None], b[:, None])
     assert _backward_error(Ap, xb, bb) < min(1e-13, 2 * _backward_error(Ap, rb, bb))
     assert np.array_equal(b, np.asfortranarray(b))           # solve leaves b alone
+
+
+@needs_kernel
+@pytest.mark.parametrize("s", [0, 1])
+def test_portable_build_agrees_with_the_vector_one(ico3, s):
+    """The same kernel compiled for the baseline instruction set (what a CPU without AVX2
+    runs) gives the same solutions: only the rounding of fused multiply-adds differs."""
+    Ap, lu = _factor(ico3, s, 15.0)
+    F = SupernodalLU.from_factors(lu.L, lu.U)
+    rng = np.random.default_rng(5)
+    n = Ap.shape[0]
+    b = rng.standard_normal((n, 6)) + (1j * rng.standard_normal((n, 6)) if s else 0)
+    x = F.solve(np.asfortranarray(b))
+    before = trisolve._trisolve.force_portable(True)
+    try:
+        assert trisolve.instruction_set() == "portable"
+        y = F.solve(np.asfortranarray(b))
+    finally:
+        trisolve._trisolve.force_portable(before)
+    assert np.max(np.abs(x - y)) < 1e-10 * np.max(np.abs(x))
+    assert _backward_error(Ap, y, b) < 1e-13
 
 
 @needs_kernel
