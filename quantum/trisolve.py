@@ -64,9 +64,9 @@ class SupernodalLU:
     @classmethod
     def from_factors(cls, L: sps.spmatrix, U: sps.spmatrix) -> SupernodalLU | None:
         """Panels from L and U (``SuperLU.L`` and ``.U``; U may come as CSR, the form the
-        panels take it in); None if they do not qualify
-        or the kernel is not compiled. The supernodes are the runs of columns SuperLU lists
-        alike (its own supernodes, up to its size limit)."""
+        panels take it in); None if they do not qualify or the kernel is not compiled. The
+        supernodes are the runs of columns SuperLU lists alike (its own supernodes, up to its
+        size limit)."""
         if _trisolve is None:
             return None
         # U by rows (a transposition, 20–50 ms at 40,962 vertices, none if U comes as
@@ -84,6 +84,8 @@ class SupernodalLU:
         try:
             ns = _trisolve.supernodes(L.indptr, L.indices, n, sn)
         except ValueError:                      # a column without its diagonal: not L
+            return None
+        if not np.all(Lx[L.indptr[:-1]] == 1):  # the kernel takes L's diagonal as 1
             return None
         sn = sn[:ns + 1].copy()
         count = np.diff(L.indptr).astype(np.int64)
@@ -116,10 +118,10 @@ class SupernodalLU:
     def solve_in_place(self, x: np.ndarray) -> None:
         """x ← A⁻¹ x for a vector or a Fortran-ordered block of x's dtype (the layout block
         Lanczos keeps its basis in); releases the GIL, so threads may solve columns apart."""
-        if x.dtype != self.dtype or x.shape[0] != self.n or x.ndim > 2:
+        if x.ndim not in (1, 2) or x.shape[0] != self.n or x.dtype != self.dtype:
             raise ValueError(f"x must be ({self.n},) or ({self.n}, k) of {self.dtype}")
-        if x.ndim == 2 and not x.flags.f_contiguous:
-            raise ValueError("a block must be Fortran-ordered")
+        if not x.flags.f_contiguous:
+            raise ValueError("x must be contiguous (a block Fortran-ordered)")
         nrhs = 1 if x.ndim == 1 else x.shape[1]
         buf = x if x.ndim == 1 else x.T             # C-contiguous: the columns one by one
         _trisolve.solve(self.sn, self.rp, self.rows, self.pp, self.PL, self.PU, self.dinv,

@@ -207,8 +207,16 @@ def test_refuses_factors_that_do_not_qualify(ico3):
     F = SupernodalLU.from_factors(L, U)
     with pytest.raises(ValueError, match="Fortran"):
         F.solve_in_place(np.zeros((L.shape[0], 4), dtype=complex))
+    with pytest.raises(ValueError, match="contiguous"):
+        F.solve_in_place(np.zeros(2 * L.shape[0], dtype=complex)[::2])
     with pytest.raises(ValueError, match="must be"):
         F.solve_in_place(np.zeros(L.shape[0]))        # real x, complex factor
+    with pytest.raises(ValueError, match="must be"):
+        F.solve_in_place(np.zeros((), dtype=complex))
+    # an L whose diagonal is not 1 (the kernel would ignore it)
+    L5 = sps.csc_matrix(L).copy()
+    L5.setdiag(2.0)
+    assert SupernodalLU.from_factors(L5, U) is None
 
 
 @needs_kernel
@@ -240,3 +248,23 @@ def test_eigenpairs_without_the_kernel_are_the_same(ico3, monkeypatch):
     w_slow, _ = lowest_eigenpairs(H, M, 30, coords=xyz, level_spacing=level, info=info)
     assert info["interior"]["accepted"] and info["triangular"] == "SuperLU"
     assert np.max(np.abs(w_fast - w_slow)) < 1e-11 * w_fast.max()
+
+
+def test_shift_invert_refactors_where_the_panels_are_refused(ico3, monkeypatch):
+    """If the panels refuse the factors (never seen: SuperLU's L and U of a structurally
+    symmetric A share one pattern), SuperLU's object is already gone, so ShiftInvert factors
+    again and solves with SuperLU; on the COLAMD path (pivoting) no panels are tried."""
+    H, M = assemble(ico3, 1)
+    sigma = 15.0
+    A = sps.csr_matrix(H - sigma * M)
+    b = np.random.default_rng(1).standard_normal(H.shape[0]) + 0j
+    monkeypatch.setattr(SupernodalLU, "from_factors", classmethod(lambda cls, L, U: None))
+    op = ShiftInvert(H, M, sigma, ico3.xyz)
+    assert op.fast is None and op.lu is not None and op.triangular == "SuperLU"
+    assert _backward_error(A, op.solve(b)[:, None], b[:, None]) < 1e-13
+    w = sla.eigh(H.toarray(), M.toarray(), eigvals_only=True)
+    assert op.negative_pivots() == np.count_nonzero(w < sigma)
+    monkeypatch.undo()
+    colamd = ShiftInvert(H, M, sigma)
+    assert colamd.pivoted and colamd.fast is None and colamd.negative_pivots() is None
+    assert _backward_error(A, colamd.solve(b)[:, None], b[:, None]) < 1e-13
