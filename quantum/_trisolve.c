@@ -9,7 +9,7 @@
  * right-hand sides is held as row-major real and imaginary planes of 4 or 8 columns, so every
  * panel entry is one broadcast and a few 4-wide fused multiply-adds on rows that stay in
  * cache. On AVX2 + FMA (chosen at run time) a block of 8 vectors on the 40,962-vertex
- * icosphere (s = 1) takes 16 ms against SuperLU's 41, the copies in and out of the planes
+ * icosphere (s = 1) takes 14 ms against SuperLU's 40, the copies in and out of the planes
  * included; elsewhere the same code runs on the portable vector width.
  *
  * Data (built by quantum/trisolve.py; indices int32, the layout scipy's SuperLU exports):
@@ -216,9 +216,12 @@ static PyObject *trisolve_solve(PyObject *self, PyObject *args)
     PyObject *result = NULL;
     const Py_ssize_t E = cplx ? 2 : 1;
     const Py_ssize_t ns = sn.len / 8 - 1;
-    int ok = ns >= 0 && n >= 0 && nrhs >= 0 && need(&rp, 8 * (ns + 1), "rp")
-             && need(&pp, 8 * (ns + 1), "pp") && need(&dinv, 8 * E * n, "dinv")
-             && need(&x, 8 * E * n * nrhs, "x");
+    if (ns < 0 || n < 0 || nrhs < 0 || (ns == 0 && n > 0)) {
+        PyErr_SetString(PyExc_ValueError, "_trisolve: bad sizes");
+        goto done;
+    }
+    int ok = need(&rp, 8 * (ns + 1), "rp") && need(&pp, 8 * (ns + 1), "pp")
+             && need(&dinv, 8 * E * n, "dinv") && need(&x, 8 * E * n * nrhs, "x");
     if (ok && ns > 0) {
         const int64_t *S = sn.buf, *RP = rp.buf, *PP = pp.buf;
         ok = S[0] == 0 && S[ns] == n && RP[0] == 0 && PP[0] == 0
@@ -233,13 +236,14 @@ static PyObject *trisolve_solve(PyObject *self, PyObject *args)
     double *X = x.buf;
     int failed = 0;
     Py_BEGIN_ALLOW_THREADS
-    const Py_ssize_t width = nrhs >= 8 ? 8 : (nrhs > 4 ? 8 : 4);
-    double *work = malloc(sizeof(double) * (size_t)(E * n * width + 1));
+    double *work = malloc(sizeof(double) * (size_t)(E * n * 8 + 1));
     if (work == NULL) {
         failed = 1;
     } else {
-        double *wr = work, *wi = cplx ? work + n * width : NULL;
-        for (Py_ssize_t j0 = 0; j0 < nrhs; j0 += width) {
+        double *wr = work, *wi = cplx ? work + n * 8 : NULL;
+        for (Py_ssize_t j0 = 0; j0 < nrhs;) {
+            /* chunks of 8 columns; a last chunk of 1-4 runs 4 wide, of 5-7 8 wide */
+            const Py_ssize_t width = nrhs - j0 > 4 ? 8 : 4;
             const Py_ssize_t k1 = nrhs - j0 < width ? nrhs - j0 : width;
             /* columns j0.. into row-major planes, zero padding beyond nrhs */
             for (Py_ssize_t i = 0; i < n; i++)
@@ -258,6 +262,7 @@ static PyObject *trisolve_solve(PyObject *self, PyObject *args)
                         col[2 * i + 1] = wi[i * width + k];
                 }
             }
+            j0 += k1;
         }
         free(work);
     }
@@ -288,17 +293,25 @@ static PyObject *trisolve_supernodes(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "y*y*nw*", &ip, &ix, &n, &out))
         return NULL;
     PyObject *result = NULL;
+    if (n < 0) {
+        PyErr_SetString(PyExc_ValueError, "_trisolve: bad sizes");
+        goto done;
+    }
     if (!need(&ip, 4 * (n + 1), "indptr") || !need(&out, 8 * (n + 1), "out"))
         goto done;
     const int32_t *P = ip.buf, *I = ix.buf;
     int64_t *S = out.buf;
-    if (n > 0 && (P[0] != 0 || ix.len < 4 * (Py_ssize_t)P[n])) {
+    /* every column non-empty and inside indices, before any of them is read */
+    int bad = P[0] != 0 || ix.len < 4 * (Py_ssize_t)P[n];
+    for (Py_ssize_t j = 0; j < n && !bad; j++)
+        bad = P[j + 1] <= P[j];
+    if (bad) {
         PyErr_SetString(PyExc_ValueError, "_trisolve: bad CSC arrays");
         goto done;
     }
     int64_t ns = 0;
     for (Py_ssize_t j = 0; j < n; j++) {
-        if (P[j + 1] <= P[j] || I[P[j]] != j) {
+        if (I[P[j]] != j) {
             PyErr_Format(PyExc_ValueError, "_trisolve: column %zd lacks its diagonal", j);
             goto done;
         }
@@ -335,10 +348,14 @@ static PyObject *trisolve_scatter(PyObject *self, PyObject *args)
                           &pp, &n, &cplx, &PL, &PU, &dg))
         return NULL;
     PyObject *result = NULL;
-    int64_t *slot = NULL, *stamp = NULL;
+    int64_t *slot = NULL, *stamp = NULL, *mark = NULL;
     const Py_ssize_t E = cplx ? 2 : 1;
     const Py_ssize_t ns = sn.len / 8 - 1;
-    if (!need(&Lp, 4 * (n + 1), "Lp") || !need(&Up, 4 * (n + 1), "Up") || ns < 0
+    if (n < 0 || ns < 0) {
+        PyErr_SetString(PyExc_ValueError, "_trisolve: bad sizes");
+        goto done;
+    }
+    if (!need(&Lp, 4 * (n + 1), "Lp") || !need(&Up, 4 * (n + 1), "Up")
         || !need(&sn, 8 * (ns + 1), "sn") || !need(&pp, 8 * (ns + 1), "pp")
         || !need(&dg, 8 * E * n, "diag"))
         goto done;
@@ -356,23 +373,32 @@ static PyObject *trisolve_scatter(PyObject *self, PyObject *args)
     }
     slot = malloc(sizeof(int64_t) * (size_t)(n + 1));
     stamp = malloc(sizeof(int64_t) * (size_t)(n + 1));
-    if (slot == NULL || stamp == NULL) {
+    mark = malloc(sizeof(int64_t) * (size_t)(n + 1));
+    if (slot == NULL || stamp == NULL || mark == NULL) {
         PyErr_NoMemory();
         goto done;
     }
     int agree = 1;
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t t = 0; t < n; t++)
-        stamp[t] = -1;
+        stamp[t] = mark[t] = -1;
     for (Py_ssize_t s = 0; s < ns && agree; s++) {
-        const int64_t f = S[s], w = S[s + 1] - f, rows = lp[f + 1] - lp[f];
+        const int64_t f = S[s], w = S[s + 1] - f;
+        if (w < 1 || S[s + 1] > n || lp[f + 1] < lp[f] || lp[f + 1] - lp[f] < w) {
+            agree = 0;
+            break;
+        }
+        const int64_t rows = lp[f + 1] - lp[f];
+        /* column f: rows f .. f + w - 1 in order, then distinct rows below the supernode
+           (a triangular factor; a repeated row would leave a panel entry unwritten) */
         for (int32_t p = lp[f]; p < lp[f + 1]; p++) {
             const int32_t t = li[p];
-            if (t < 0 || t >= n) {
+            const int64_t q = p - lp[f];
+            if (q < w ? t != f + q : (t < S[s + 1] || t >= n || stamp[t] == s)) {
                 agree = 0;
                 break;
             }
-            slot[t] = p - lp[f];
+            slot[t] = q;
             stamp[t] = s;
         }
         for (int64_t c = 0; c < w && agree; c++) {
@@ -383,6 +409,10 @@ static PyObject *trisolve_scatter(PyObject *self, PyObject *args)
                 break;
             }
             for (int32_t p = lp[j]; p < lp[j + 1]; p++) {
+                if (li[p] != li[lp[f] + c + (p - lp[j])]) {
+                    agree = 0;
+                    break;
+                }
                 const int64_t at = PP[s] + (c + (p - lp[j])) * w + c;
                 for (Py_ssize_t e = 0; e < E; e++)
                     pl[E * at + e] = lx[E * p + e];
@@ -394,10 +424,11 @@ static PyObject *trisolve_scatter(PyObject *self, PyObject *args)
             }
             for (int32_t p = up[j]; p < up[j + 1]; p++) {
                 const int32_t t = ui[p];
-                if (t < 0 || t >= n || stamp[t] != s || slot[t] < c) {
+                if (t < 0 || t >= n || stamp[t] != s || slot[t] < c || mark[t] == j) {
                     agree = 0;
                     break;
                 }
+                mark[t] = j;                    /* no column twice in U's row j */
                 const int64_t at = PP[s] + slot[t] * w + c;
                 for (Py_ssize_t e = 0; e < E; e++)
                     pu[E * at + e] = ux[E * p + e];
@@ -413,11 +444,42 @@ static PyObject *trisolve_scatter(PyObject *self, PyObject *args)
 done:
     free(slot);
     free(stamp);
+    free(mark);
     PyBuffer_Release(&Lp); PyBuffer_Release(&Li); PyBuffer_Release(&Lx);
     PyBuffer_Release(&Up); PyBuffer_Release(&Ui); PyBuffer_Release(&Ux);
     PyBuffer_Release(&sn); PyBuffer_Release(&pp); PyBuffer_Release(&PL);
     PyBuffer_Release(&PU); PyBuffer_Release(&dg);
     return result;
+}
+
+/* check(sn, rp, rows, pp, n, panel): whether the arrays solve() trusts describe panels that
+ * fit (first columns increasing from 0 to n, row offsets and panel offsets increasing, each
+ * panel (w + r) x w entries, every row below a supernode in [its end, n), at most `panel`
+ * entries in all). SupernodalLU checks them once, so a solve need not. */
+static PyObject *trisolve_check(PyObject *self, PyObject *args)
+{
+    Py_buffer sn, rp, rows, pp;
+    Py_ssize_t n, panel;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*nn", &sn, &rp, &rows, &pp, &n, &panel))
+        return NULL;
+    const Py_ssize_t ns = sn.len / 8 - 1;
+    int ok = ns >= 0 && n >= 0 && (ns > 0 || n == 0) && rp.len >= 8 * (ns + 1)
+             && pp.len >= 8 * (ns + 1);
+    if (ok) {
+        const int64_t *S = sn.buf, *RP = rp.buf, *PP = pp.buf;
+        const int32_t *R = rows.buf;
+        ok = S[0] == 0 && S[ns] == n && RP[0] == 0 && PP[0] == 0 && PP[ns] <= panel
+             && rows.len >= 4 * RP[ns];
+        for (Py_ssize_t s = 0; s < ns && ok; s++) {
+            const int64_t w = S[s + 1] - S[s], r = RP[s + 1] - RP[s];
+            ok = w >= 1 && r >= 0 && PP[s + 1] - PP[s] == (w + r) * w;
+            for (int64_t k = RP[s]; k < RP[s + 1] && ok; k++)
+                ok = R[k] >= S[s + 1] && R[k] < n;
+        }
+    }
+    PyBuffer_Release(&sn); PyBuffer_Release(&rp); PyBuffer_Release(&rows);
+    PyBuffer_Release(&pp);
+    return PyBool_FromLong(ok);
 }
 
 static PyObject *trisolve_simd(PyObject *self, PyObject *noargs)
@@ -439,6 +501,7 @@ static PyMethodDef methods[] = {
     {"solve", trisolve_solve, METH_VARARGS, "x <- U^-1 L^-1 x on the supernodal panels."},
     {"supernodes", trisolve_supernodes, METH_VARARGS, "Fundamental supernodes of L (CSC)."},
     {"scatter", trisolve_scatter, METH_VARARGS, "The panels of L (CSC) and U (CSR)."},
+    {"check", trisolve_check, METH_VARARGS, "Whether solve()'s index arrays fit."},
     {"simd", trisolve_simd, METH_NOARGS, "The instruction set the solves use."},
     {"force_portable", trisolve_force_portable, METH_VARARGS,
      "Use the portable build even where AVX2 is (for tests); returns the previous setting."},

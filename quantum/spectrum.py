@@ -14,8 +14,8 @@ Solver choice (measured on this machine, 2 cores, scipy 1.17; numbers in README,
   icosphere against 4.2M for the geometric ordering and 7.2M for COLAMD — and a thick-restart
   *block* Lanczos iteration on M^{1/2}A^{-1}M^{1/2} (M is diagonal) with full
   re-orthogonalisation. The solves run on SuperLU's L and U held as supernodal panels
-  (:mod:`quantum.trisolve`, a compiled kernel: a block of 8 in 16 instead of SuperLU's 41 ms
-  at s = 1), where that is built. The blocks make the solves 2.5× cheaper per vector and the
+  (:mod:`quantum.trisolve`, a compiled kernel: a block of 8 in 14 instead of SuperLU's 40 ms
+  at s = 1), where that is built. The blocks make the solves 5× cheaper per vector and the
   orthogonalisation BLAS-3, and a block of b ≥ 6
   vectors resolves the exact degeneracies of symmetric meshes (icosahedral irreducible
   representations have dimension ≤ 6), which a single-vector Krylov method finds only through
@@ -230,7 +230,7 @@ class ShiftInvert:
     (:func:`fill_reducing_order`) and no pivoting (A is positive definite for σ below the
     spectrum); without them, SuperLU's COLAMD with partial pivoting. Without pivoting the
     solves run on :class:`quantum.trisolve.SupernodalLU`, the same L and U as supernodal
-    panels (2.5× faster for a block of 8 at 40,962 vertices, s = 1), where the kernel is
+    panels (2.8× faster for a block of 8 at 40,962 vertices, s = 1), where the kernel is
     compiled; SuperLU's object is then freed (``fast`` says which).
     """
 

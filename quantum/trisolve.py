@@ -6,8 +6,8 @@ small supernodes (mean width ~1.7 on a surface mesh's nested-dissection factor) 
 loops. :class:`SupernodalLU` keeps the same L and U — the solve is SuperLU's to rounding,
 with its backward error — as dense row-major panels, one per supernode, and solves a block as
 row-major planes of 4 or 8 columns with AVX2 fused multiply-adds where the CPU has them.
-Measured (40,962-vertex icosphere, s = 1, 8 vectors, one core, minimum of 5): 16 against
-41 ms; s = 0, 7 against 22 ms.
+Measured (40,962-vertex icosphere, s = 1, 8 vectors, one core, minimum of 5): 14 against
+40 ms; s = 0, 7 against 21 ms.
 
 The kernel is an optional C extension: where it could not be built (no C compiler at
 install time), :func:`available` is False and SuperLU's solve serves, with the same results.
@@ -57,9 +57,20 @@ class SupernodalLU:
                  rows: np.ndarray, pp: np.ndarray, PL: np.ndarray, PU: np.ndarray,
                  diagonal: np.ndarray) -> None:
         self.n, self.dtype = n, np.dtype(dtype)
-        self.sn, self.rp, self.rows, self.pp = sn, rp, rows, pp
-        self.PL, self.PU, self.diagonal = PL, PU, diagonal
-        self.dinv = 1.0 / diagonal
+        arrays = [np.ascontiguousarray(a, dtype=t) for a, t in
+                  ((sn, np.int64), (rp, np.int64), (rows, np.int32), (pp, np.int64),
+                   (PL, self.dtype), (PU, self.dtype), (diagonal, self.dtype))]
+        if _trisolve is None or self.dtype not in (np.float64, np.complex128) or not (
+                len(arrays[4]) == len(arrays[5]) and len(arrays[6]) == n
+                and _trisolve.check(*arrays[:4], n, len(arrays[4]))):
+            raise ValueError("the supernodal arrays do not describe panels of this size")
+        # read-only: the kernel trusts them once checked
+        for a in arrays:
+            a.setflags(write=False)
+        self._sn, self._rp, self._rows, self._pp, self._PL, self._PU, diag = arrays
+        self.diagonal = diag
+        self._dinv = 1.0 / diag
+        self._dinv.setflags(write=False)
 
     @classmethod
     def from_factors(cls, L: sps.spmatrix, U: sps.spmatrix) -> SupernodalLU | None:
@@ -106,14 +117,13 @@ class SupernodalLU:
             return None
         if not np.all(diagonal != 0):
             return None
-        return cls(n, dtype, sn, rp, np.ascontiguousarray(rows, dtype=np.int32), pp, PL, PU,
-                   diagonal)
+        return cls(n, dtype, sn, rp, rows, pp, PL, PU, diagonal)
 
     @property
     def nbytes(self) -> int:
         """Memory held: the two panel sets and the index arrays."""
-        return sum(a.nbytes for a in (self.PL, self.PU, self.diagonal, self.dinv, self.sn,
-                                      self.rp, self.rows, self.pp))
+        return sum(a.nbytes for a in (self._PL, self._PU, self.diagonal, self._dinv, self._sn,
+                                      self._rp, self._rows, self._pp))
 
     def solve_in_place(self, x: np.ndarray) -> None:
         """x ← A⁻¹ x for a vector or a Fortran-ordered block of x's dtype (the layout block
@@ -124,8 +134,8 @@ class SupernodalLU:
             raise ValueError("x must be contiguous (a block Fortran-ordered)")
         nrhs = 1 if x.ndim == 1 else x.shape[1]
         buf = x if x.ndim == 1 else x.T             # C-contiguous: the columns one by one
-        _trisolve.solve(self.sn, self.rp, self.rows, self.pp, self.PL, self.PU, self.dinv,
-                        buf, self.n, nrhs, self.dtype.kind == "c")
+        _trisolve.solve(self._sn, self._rp, self._rows, self._pp, self._PL, self._PU,
+                        self._dinv, buf, self.n, nrhs, self.dtype.kind == "c")
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """A⁻¹ b (b is not changed)."""

@@ -268,3 +268,50 @@ def test_shift_invert_refactors_where_the_panels_are_refused(ico3, monkeypatch):
     colamd = ShiftInvert(H, M, sigma)
     assert colamd.pivoted and colamd.fast is None and colamd.negative_pivots() is None
     assert _backward_error(A, colamd.solve(b)[:, None], b[:, None]) < 1e-13
+
+
+@needs_kernel
+def test_malformed_factors_and_arrays_are_refused():
+    """Found in review: a repeated column in a row of U (the counts still agree), a factor
+    that is not triangular, negative sizes and panels that do not fit are all refused, never
+    solved with or read out of bounds."""
+    rng = np.random.default_rng(2)
+    n = 120
+    R = sps.random(n, n, density=0.03, random_state=2, format="csr")
+    A = sps.csc_matrix(R + R.T + 0.3 * sps.identity(n))
+    lu = spla.splu(A, permc_spec="NATURAL", diag_pivot_thresh=0.0,
+                   options={"SymmetricMode": True})
+    L, U = lu.L, sps.csr_matrix(lu.U)
+    F = SupernodalLU.from_factors(L, U)
+    b = rng.standard_normal(n)
+    assert np.allclose(A @ F.solve(b), b, atol=1e-10)
+    # a row of U with one column twice and another missing: same nnz
+    U2 = U.copy()
+    i = next(i for i in range(n) if np.count_nonzero(
+        U2.indices[U2.indptr[i]:U2.indptr[i + 1]] != i) >= 2)
+    cols = U2.indices[U2.indptr[i]:U2.indptr[i + 1]]
+    off = np.flatnonzero(cols != i)
+    U2.indices[U2.indptr[i] + off[0]] = cols[off[1]]
+    assert U2.nnz == L.nnz and SupernodalLU.from_factors(L, U2) is None
+    # not triangular: L[0, 1] and U[1, 0] set, diagonal first in each column
+    i32 = lambda a: np.array(a, dtype=np.int32)          # noqa: E731
+    Lb = sps.csc_matrix((np.array([1, .3, 1, .5, 1.]), i32([0, 1, 1, 0, 2]), i32([0, 2, 4, 5])),
+                        shape=(3, 3))
+    Ub = sps.csr_matrix((np.array([2, .7, 3, .4, 5.]), i32([0, 1, 1, 0, 2]), i32([0, 2, 4, 5])),
+                        shape=(3, 3))
+    assert SupernodalLU.from_factors(Lb, Ub) is None
+    # the kernel's own argument checks
+    k = trisolve._trisolve
+    z = np.zeros(4, dtype=np.int32)
+    with pytest.raises(ValueError):
+        k.supernodes(z, z, -1, np.zeros(2, dtype=np.int64))
+    with pytest.raises(ValueError):                      # indptr not increasing
+        k.supernodes(i32([0, 2, 1, 3]), i32([0, 1, 2]), 3, np.zeros(4, dtype=np.int64))
+    # panels that do not fit the sizes given: refused when the solver is made
+    with pytest.raises(ValueError, match="do not describe"):
+        SupernodalLU(n, F.dtype, F._sn, F._rp, F._rows, F._pp, F._PL[:-1], F._PU[:-1],
+                     F.diagonal)
+    bad_rows = F._rows.copy()
+    bad_rows[0] = n + 5
+    with pytest.raises(ValueError, match="do not describe"):
+        SupernodalLU(n, F.dtype, F._sn, F._rp, bad_rows, F._pp, F._PL, F._PU, F.diagonal)
