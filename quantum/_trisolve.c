@@ -203,6 +203,21 @@ static int need(Py_buffer *b, Py_ssize_t bytes, const char *what)
     return 1;
 }
 
+/* Whether the ends of solve()'s index arrays fit: n supernode columns from 0 to n (at least
+ * one supernode unless n = 0), row and panel offsets from 0, `rows` as long as its last
+ * offset, at most `panel` panel entries. O(1): check() adds the O(ns + |rows|) part. */
+static int ends_fit(const Py_buffer *sn, const Py_buffer *rp, const Py_buffer *rows,
+                    const Py_buffer *pp, Py_ssize_t n, Py_ssize_t panel)
+{
+    const Py_ssize_t ns = sn->len / 8 - 1;
+    if (ns < 0 || n < 0 || (ns == 0 && n > 0) || rp->len < 8 * (ns + 1)
+        || pp->len < 8 * (ns + 1))
+        return 0;
+    const int64_t *S = sn->buf, *RP = rp->buf, *PP = pp->buf;
+    return S[0] == 0 && S[ns] == n && RP[0] == 0 && PP[0] == 0 && PP[ns] <= panel
+           && rows->len >= 4 * RP[ns];
+}
+
 /* solve(sn, rp, rows, pp, PL, PU, dinv, x, n, nrhs, complex): x holds nrhs columns of n
  * entries each, one after the other (a Fortran-ordered block), overwritten by A^-1 x. */
 static PyObject *trisolve_solve(PyObject *self, PyObject *args)
@@ -216,21 +231,12 @@ static PyObject *trisolve_solve(PyObject *self, PyObject *args)
     PyObject *result = NULL;
     const Py_ssize_t E = cplx ? 2 : 1;
     const Py_ssize_t ns = sn.len / 8 - 1;
-    if (ns < 0 || n < 0 || nrhs < 0 || (ns == 0 && n > 0)) {
-        PyErr_SetString(PyExc_ValueError, "_trisolve: bad sizes");
+    const Py_ssize_t panel = (PL.len < PU.len ? PL.len : PU.len) / (8 * E);
+    if (nrhs < 0 || !ends_fit(&sn, &rp, &rows, &pp, n, panel)) {
+        PyErr_SetString(PyExc_ValueError, "_trisolve: inconsistent supernode arrays");
         goto done;
     }
-    int ok = need(&rp, 8 * (ns + 1), "rp") && need(&pp, 8 * (ns + 1), "pp")
-             && need(&dinv, 8 * E * n, "dinv") && need(&x, 8 * E * n * nrhs, "x");
-    if (ok && ns > 0) {
-        const int64_t *S = sn.buf, *RP = rp.buf, *PP = pp.buf;
-        ok = S[0] == 0 && S[ns] == n && RP[0] == 0 && PP[0] == 0
-             && need(&rows, 4 * RP[ns], "rows") && need(&PL, 8 * E * PP[ns], "PL")
-             && need(&PU, 8 * E * PP[ns], "PU");
-        if (!ok && !PyErr_Occurred())
-            PyErr_SetString(PyExc_ValueError, "_trisolve: inconsistent supernode arrays");
-    }
-    if (!ok)
+    if (!need(&dinv, 8 * E * n, "dinv") || !need(&x, 8 * E * n * nrhs, "x"))
         goto done;
     Factor F = {ns, sn.buf, rp.buf, pp.buf, rows.buf, PL.buf, PU.buf, dinv.buf};
     double *X = x.buf;
@@ -463,13 +469,10 @@ static PyObject *trisolve_check(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "y*y*y*y*nn", &sn, &rp, &rows, &pp, &n, &panel))
         return NULL;
     const Py_ssize_t ns = sn.len / 8 - 1;
-    int ok = ns >= 0 && n >= 0 && (ns > 0 || n == 0) && rp.len >= 8 * (ns + 1)
-             && pp.len >= 8 * (ns + 1);
+    int ok = ends_fit(&sn, &rp, &rows, &pp, n, panel);
     if (ok) {
         const int64_t *S = sn.buf, *RP = rp.buf, *PP = pp.buf;
         const int32_t *R = rows.buf;
-        ok = S[0] == 0 && S[ns] == n && RP[0] == 0 && PP[0] == 0 && PP[ns] <= panel
-             && rows.len >= 4 * RP[ns];
         for (Py_ssize_t s = 0; s < ns && ok; s++) {
             const int64_t w = S[s + 1] - S[s], r = RP[s + 1] - RP[s];
             ok = w >= 1 && r >= 0 && PP[s + 1] - PP[s] == (w + r) * w;

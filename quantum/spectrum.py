@@ -62,6 +62,7 @@ import scipy.sparse.linalg as spla
 from classical.errors import CurvedspinError
 
 from .threads import one_blas_thread, thread_budget
+from .trisolve import SupernodalLU, available, concatenated_ranges, instruction_set
 
 __all__ = ["Multiplet", "lowest_eigenpairs", "group_multiplets", "default_shift",
            "buffered_pairs", "krylov_basis", "block_lanczos", "nested_dissection",
@@ -177,8 +178,7 @@ def nested_dissection(xyz: np.ndarray, A: sps.spmatrix, leaf: int = 32) -> np.nd
         a, rest = S[first], S[~first]
         mark[rest] = True
         cnt = indptr[a + 1] - indptr[a]
-        start = np.repeat(indptr[a] - np.cumsum(cnt) + cnt, cnt)
-        nb = indices[np.arange(cnt.sum()) + start]
+        nb = indices[concatenated_ranges(indptr[a], cnt)]
         hit = np.zeros(len(a), dtype=bool)
         np.logical_or.at(hit, np.repeat(np.arange(len(a)), cnt), mark[nb])
         mark[rest] = False
@@ -236,8 +236,6 @@ class ShiftInvert:
 
     def __init__(self, H: sps.spmatrix, M: sps.spmatrix, sigma: float,
                  coords: np.ndarray | None = None) -> None:
-        from .trisolve import SupernodalLU, available
-
         A = sps.csc_matrix(H - sigma * M)
         self.shape, self.dtype, self.sigma = A.shape, A.dtype, sigma
         self.fast: SupernodalLU | None = None
@@ -248,8 +246,7 @@ class ShiftInvert:
             else:
                 p, self.ordering = fill_reducing_order(A, coords)
                 self.perm, self.iperm = p, np.argsort(p)
-                self.lu = spla.splu(sps.csc_matrix(A[p][:, p]), permc_spec="NATURAL",
-                                    diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+                self.lu = self._factor_unpivoted(A)
         self._fill = int(self.lu.nnz)
         self._pivoted = self.perm is None or bool(np.any(self.lu.perm_r != np.arange(A.shape[0])))
         if not self._pivoted and available():
@@ -263,9 +260,12 @@ class ShiftInvert:
             del L, U
             if self.fast is None:            # never seen: the factors did not qualify
                 with one_blas_thread():
-                    self.lu = spla.splu(sps.csc_matrix(A[self.perm][:, self.perm]),
-                                        permc_spec="NATURAL", diag_pivot_thresh=0.0,
-                                        options={"SymmetricMode": True})
+                    self.lu = self._factor_unpivoted(A)
+
+    def _factor_unpivoted(self, A: sps.spmatrix) -> spla.SuperLU:
+        """SuperLU of A[perm][:, perm] in that order, without pivoting."""
+        return spla.splu(sps.csc_matrix(A[self.perm][:, self.perm]), permc_spec="NATURAL",
+                         diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
     @property
     def fill(self) -> int:
@@ -279,8 +279,6 @@ class ShiftInvert:
         'SuperLU'."""
         if self.fast is None:
             return "SuperLU"
-        from .trisolve import instruction_set
-
         return f"supernodal ({instruction_set()})"
 
     @property
@@ -322,15 +320,11 @@ class ShiftInvert:
             return xp
         return self._solve(x[self.perm])[self.iperm]
 
-    def solve_ordered(self, x: np.ndarray) -> np.ndarray:
-        """A⁻¹x with x and the result in the factor's own ordering (x[perm]; the identity on
-        the COLAMD path): an iteration that runs in this ordering permutes nothing per solve.
-        A block is best given in Fortran order, SuperLU's layout."""
-        return self._solve(np.asarray(x, dtype=self.dtype))
-
     def solve_ordered_in_place(self, x: np.ndarray) -> None:
-        """x ← A⁻¹x in the factor's ordering, x a vector or a Fortran-ordered block of the
-        factor's dtype (a column range of block Lanczos's basis)."""
+        """x ← A⁻¹x in the factor's own ordering (x[perm]; the identity on the COLAMD path),
+        x a vector or a Fortran-ordered block of the factor's dtype (a column range of block
+        Lanczos's basis): an iteration that runs in this ordering permutes nothing per
+        solve."""
         if self.fast is not None:
             self.fast.solve_in_place(x)
         else:
@@ -572,8 +566,8 @@ def block_lanczos(op: ShiftInvert, mass: np.ndarray, nev: int, *, block: int = 8
     Converged when every wanted Ritz pair has ‖T y − θ y‖ ≤ tol·|θ| (tested after every
     block once the basis holds nev + 2 blocks, so the iteration stops mid-cycle). Returns (θ
     in ascending order of λ = σ + 1/θ, the vectors x = D⁻¹y of Hψ = λMψ), x M-orthonormal.
-    It runs in the factor's ordering (``op.perm``, :meth:`ShiftInvert.solve_ordered`), so no
-    solve permutes; x is in the original one. ``threads`` > 1 splits each block solve by
+    It runs in the factor's ordering (``op.perm``, :meth:`ShiftInvert.solve_ordered_in_place`),
+    so no solve permutes; x is in the original one. ``threads`` > 1 splits each block solve by
     columns and the basis products by rows (:class:`_Products`); the pairs change only by
     rounding.
     """

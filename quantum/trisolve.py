@@ -36,8 +36,9 @@ def instruction_set() -> str:
     return "absent" if _trisolve is None else _trisolve.simd()
 
 
-def _segments(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """The concatenated ranges starts[i] … starts[i] + counts[i] − 1."""
+def concatenated_ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """The concatenated ranges starts[i] … starts[i] + counts[i] − 1 (the entries of several
+    CSR rows or CSC columns at once)."""
     total = int(counts.sum())
     shift = np.repeat(starts - np.cumsum(counts) + counts, counts)
     return np.arange(total, dtype=np.int64) + shift
@@ -105,7 +106,7 @@ class SupernodalLU:
         below = count[last] - 1                 # rows under the supernode: its last column's
         rp = np.zeros(ns + 1, dtype=np.int64)
         np.cumsum(below, out=rp[1:])
-        rows = L.indices[_segments(L.indptr[last].astype(np.int64) + 1, below)]
+        rows = L.indices[concatenated_ranges(L.indptr[last].astype(np.int64) + 1, below)]
         pp = np.zeros(ns + 1, dtype=np.int64)
         np.cumsum(count[first] * width, out=pp[1:])
         # empty, not zeros: the kernel reads only the lower trapezoid, which L and U fill
@@ -118,12 +119,6 @@ class SupernodalLU:
         if not np.all(diagonal != 0):
             return None
         return cls(n, dtype, sn, rp, rows, pp, PL, PU, diagonal)
-
-    @property
-    def nbytes(self) -> int:
-        """Memory held: the two panel sets and the index arrays."""
-        return sum(a.nbytes for a in (self._PL, self._PU, self.diagonal, self._dinv, self._sn,
-                                      self._rp, self._rows, self._pp))
 
     def solve_in_place(self, x: np.ndarray) -> None:
         """x ← A⁻¹ x for a vector or a Fortran-ordered block of x's dtype (the layout block
