@@ -12,6 +12,12 @@ by construction, whatever produced the bundle.
 On a surface U_ij = e^{isρ_ij}, where ρ_ij is the angle, in node i's frame, of node j's first
 frame vector parallel transported to i (ρ_ij = ∫_j^i ω on a coordinate grid). Angles are stored
 as real numbers, not modulo 2π: for half-integer s the lift (the spin structure) matters.
+
+In three dimensions (``quaternions`` given) an edge carries the SU(2) lift q_ij of the frame
+rotation from j to i, and U_ij = D^j(q_ij), the spin-j matrix: the same (E, d, d) assembly.
+A non-orthogonal chart adds cross terms (:class:`CrossTerms`, :func:`cross_form`) and a
+Dirichlet face a conductance to ψ = 0 (``boundary``); both keep H Hermitian and gauge
+covariant (:mod:`curvedspin.quantum.discretisations.grid3d` for their derivation).
 """
 
 from __future__ import annotations
@@ -24,9 +30,31 @@ import scipy.sparse as sps
 
 from curvedspin.classical.errors import InputError
 
-from .spin import phase_transport
+from .spin import (
+    parse_spin,
+    phase_transport,
+    quaternion_conjugate,
+    quaternion_multiply,
+    su2_representation,
+)
 
-__all__ = ["DiscreteBundle", "dirichlet_form", "assemble"]
+__all__ = ["DiscreteBundle", "CrossTerms", "dirichlet_form", "cross_form", "assemble"]
+
+
+@dataclass(frozen=True)
+class CrossTerms:
+    """The cross terms Σ_P Σ_{i≠j} K_P,ij ⟨ā_i, ā_j⟩ of a non-orthogonal chart.
+
+    ā_{P,i} = Σ_t coef_t D^j(q_t) ψ_{node_t} over the entries t of row (P, i); ``node`` (C, T)
+    node numbers, ``row`` (C, T) the direction i, ``coef`` (C, T), ``q`` (C, T, 4) the
+    transports node → P, ``K`` (C, 3, 3) with zero diagonal.
+    """
+
+    node: np.ndarray
+    row: np.ndarray
+    coef: np.ndarray
+    q: np.ndarray
+    K: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -43,6 +71,9 @@ class DiscreteBundle:
     dirichlet : (N,) bool or None — nodes where ψ = 0 (eliminated from H and M).
     spinor_ok : whether the angles are lifted to a spin structure (half-integer s allowed).
     info : free-form description (method, resolution, surface, …).
+    quaternions : (E, 4) or None — 3D: the SU(2) transports j → i (``angles`` unused).
+    cross : :class:`CrossTerms` or None — the cross terms of a non-orthogonal chart.
+    boundary : (N,) or None — conductances w_b|ψ_i|² to a Dirichlet face.
     """
 
     xyz: np.ndarray
@@ -53,6 +84,9 @@ class DiscreteBundle:
     dirichlet: np.ndarray | None = None
     spinor_ok: bool = True
     info: dict = field(default_factory=dict)
+    quaternions: np.ndarray | None = None
+    cross: CrossTerms | None = None
+    boundary: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n, e = len(self.mass), len(self.edges)
@@ -70,8 +104,22 @@ class DiscreteBundle:
         """Unknowns: the nodes that are not Dirichlet nodes."""
         return self.n_nodes - (0 if self.dirichlet is None else int(self.dirichlet.sum()))
 
+    @property
+    def fibre_dim(self) -> int:
+        """3 for an SO(3) bundle (quaternion transports), else 2 (a surface)."""
+        return 2 if self.quaternions is None else 3
+
+    def components(self, spin: Fraction | float) -> int:
+        """Components per node: 1 on a surface, 2j+1 in 3D."""
+        return 1 if self.quaternions is None else int(2 * parse_spin(spin)) + 1
+
     def transports(self, spin: Fraction | float) -> np.ndarray:
-        """U_ij = e^{isρ_ij} for every edge."""
+        """U_ij = e^{isρ_ij} for every edge (surfaces), D^j(q_ij) in 3D."""
+        if self.quaternions is not None:
+            j = parse_spin(spin)
+            if j < 0:
+                raise InputError(f"the spin j of a 3D field must be ≥ 0, got {j}")
+            return su2_representation(j, self.quaternions)
         if Fraction(spin).denominator == 2 and not self.spinor_ok:
             raise InputError("half-integer spin needs a spin structure, and none could be "
                              "built on this mesh")
@@ -81,11 +129,26 @@ class DiscreteBundle:
         """The same bundle with node frames rotated by α_i.
 
         Components change as ψ_i → e^{−isα_i} ψ_i, so ρ_ij → ρ_ij − α_i + α_j and
-        H → P H P* with P = diag(e^{−isα}): spectra are unchanged.
+        H → P H P* with P = diag(e^{−isα}): spectra are unchanged. In 3D α is (N, 4), the
+        SU(2) rotation of each node's frame (ψ_i → D^j(α_i)ψ_i).
         """
         alpha = np.asarray(alpha, dtype=float)
         i, j = self.edges.T
+        if self.quaternions is not None:
+            return self._regauge_su2(alpha)
         return replace(self, angles=self.angles - alpha[i] + alpha[j])
+
+    def _regauge_su2(self, g: np.ndarray) -> DiscreteBundle:
+        """3D: node frames rotated by the SU(2) elements g_i (N, 4), so components change
+        as ψ_i → D(g_i)ψ_i, q_ij → g_i q_ij g_j⁻¹ and the cross terms' q → q g⁻¹."""
+        i, j = self.edges.T
+        q = quaternion_multiply(quaternion_multiply(g[i], self.quaternions),
+                                quaternion_conjugate(g[j]))
+        cross = self.cross
+        if cross is not None:
+            cross = replace(cross, q=quaternion_multiply(cross.q,
+                                                         quaternion_conjugate(g[cross.node])))
+        return replace(self, quaternions=q, cross=cross)
 
 
 def dirichlet_form(n: int, edges: np.ndarray, weights: np.ndarray,
@@ -119,6 +182,36 @@ def dirichlet_form(n: int, edges: np.ndarray, weights: np.ndarray,
     return L.tocsr()
 
 
+def cross_form(n: int, node: np.ndarray, row: np.ndarray, blocks: np.ndarray,
+               K: np.ndarray) -> sps.csr_matrix:
+    """The matrix C of Σ_P Σ_{i≠j} K_P,ij ⟨ā_i, ā_j⟩ on n nodes of d components.
+
+    ā_{P,i} = Σ_t blocks_t ψ_{node_t} over the entries t (axis 1) of corner P with
+    row_t = i; ``blocks`` (C, T, d, d) already include coefficients and phases. C = Gᴴ K G
+    with G the sparse map ψ ↦ ā: Hermitian by construction.
+    """
+    C, T = node.shape
+    d = blocks.shape[-1]
+    a, b = np.meshgrid(np.arange(d), np.arange(d), indexing="ij")
+    grow = ((np.arange(C)[:, None] * 3 + row)[..., None, None] * d + a)
+    gcol = node[..., None, None] * d + b
+    G = sps.coo_matrix((blocks.ravel(), (np.broadcast_to(grow, blocks.shape).ravel(),
+                                         np.broadcast_to(gcol, blocks.shape).ravel())),
+                       shape=(3 * C * d, n * d)).tocsr()
+    Kd = sps.kron(sps.block_diag(list(K)) if C < 64 else _block_diag3(K),
+                  sps.identity(d), format="csr")
+    return (G.conj().T @ Kd @ G).tocsr()
+
+
+def _block_diag3(K: np.ndarray) -> sps.csr_matrix:
+    """block_diag of C 3×3 blocks, built directly (scipy's is slow for many blocks)."""
+    C = len(K)
+    r, c = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
+    rows = (np.arange(C)[:, None, None] * 3 + r).ravel()
+    cols = (np.arange(C)[:, None, None] * 3 + c).ravel()
+    return sps.coo_matrix((K.ravel(), (rows, cols)), shape=(3 * C, 3 * C)).tocsr()
+
+
 def assemble(bundle: DiscreteBundle, spin: Fraction | float, *, hbar: float = 1.0,
              mass: float = 1.0, potential: np.ndarray | None = None
              ) -> tuple[sps.csr_matrix, sps.csr_matrix]:
@@ -128,12 +221,20 @@ def assemble(bundle: DiscreteBundle, spin: Fraction | float, *, hbar: float = 1.
     """
     if not (hbar > 0 and mass > 0):
         raise InputError("hbar and mass must be positive")
-    L = dirichlet_form(bundle.n_nodes, bundle.edges, bundle.weights, bundle.transports(spin))
+    n, dim = bundle.n_nodes, bundle.components(spin)
+    L = dirichlet_form(n, bundle.edges, bundle.weights, bundle.transports(spin))
+    if bundle.cross is not None and len(bundle.cross.K):
+        cr = bundle.cross
+        blocks = cr.coef[..., None, None] * su2_representation(parse_spin(spin), cr.q)
+        L = L + cross_form(n, cr.node, cr.row, blocks, cr.K)
+    if bundle.boundary is not None:
+        L = L + sps.diags(np.repeat(bundle.boundary, dim).astype(complex))
     H = (hbar**2 / (2 * mass)) * L
+    mass_diag = np.repeat(bundle.mass, dim)
     if potential is not None:
-        H = H + sps.diags(bundle.mass * np.asarray(potential, dtype=float))
-    M = sps.diags(bundle.mass.astype(complex)).tocsr()
+        H = H + sps.diags(mass_diag * np.repeat(np.asarray(potential, dtype=float), dim))
+    M = sps.diags(mass_diag.astype(complex)).tocsr()
     if bundle.dirichlet is not None and bundle.dirichlet.any():
-        keep = np.flatnonzero(~bundle.dirichlet)
+        keep = np.flatnonzero(np.repeat(~bundle.dirichlet, dim))
         H, M = H[keep][:, keep], M[keep][:, keep]
     return sps.csr_matrix(H, dtype=complex), sps.csr_matrix(M, dtype=complex)

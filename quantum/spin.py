@@ -19,7 +19,9 @@ import numpy as np
 from curvedspin.classical.errors import InputError
 
 __all__ = ["SpinError", "parse_spin", "is_half_integer", "phase_transport",
-           "spin_matrices", "so3_generators", "rotation_representation"]
+           "spin_matrices", "so3_generators", "rotation_representation",
+           "quaternion_from_rotvec", "quaternion_multiply", "quaternion_conjugate",
+           "su2_representation"]
 
 
 class SpinError(InputError):
@@ -102,3 +104,49 @@ def rotation_representation(j: Fraction | float, rotvec: np.ndarray) -> np.ndarr
     w, v = np.linalg.eigh(nJ)
     phase = np.exp(-1j * theta[..., None] * w)
     return np.einsum("...ab,...b,...cb->...ac", v, phase, v.conj())
+
+
+# --------------------------------------------------------------------- SU(2) transports
+# A frame rotation in 3D is stored as a unit quaternion q = (w, x, y, z), its SU(2) lift
+# U = w − i(x σ₁ + y σ₂ + z σ₃): the Hamilton product of quaternions is the product in SU(2)
+# (i, j, k ↔ −iσ₁, −iσ₂, −iσ₃), and q, −q are the two lifts of one rotation — the sign that
+# half-integer j sees and a spin structure fixes.
+
+def quaternion_from_rotvec(v: np.ndarray) -> np.ndarray:
+    """q = exp(v): the lift of exp(−i v·J), i.e. (cos(|v|/2), sin(|v|/2) v/|v|); (..., 4)."""
+    v = np.asarray(v, dtype=float)
+    theta = np.linalg.norm(v, axis=-1)
+    half = 0.5 * theta
+    # sin(θ/2)/θ without dividing by zero: sinc(x) = sin(πx)/(πx)
+    scale = 0.5 * np.sinc(half / np.pi)
+    return np.concatenate([np.cos(half)[..., None], scale[..., None] * v], axis=-1)
+
+
+def quaternion_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """The Hamilton product p q (broadcast over leading axes): the SU(2) product."""
+    p, q = np.broadcast_arrays(np.asarray(p, float), np.asarray(q, float))
+    w1, x1, y1, z1 = np.moveaxis(p, -1, 0)
+    w2, x2, y2, z2 = np.moveaxis(q, -1, 0)
+    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=-1)
+
+
+def quaternion_conjugate(q: np.ndarray) -> np.ndarray:
+    """q⁻¹ = q̄ for a unit quaternion."""
+    return np.asarray(q, float) * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def su2_representation(j: Fraction | float, q: np.ndarray) -> np.ndarray:
+    """D^j(q), (..., 2j+1, 2j+1): the spin-j matrix of the SU(2) element q.
+
+    q = (cos(θ/2), sin(θ/2) n) with θ ∈ [0, 2π] gives exp(−iθ n·J), so D^j(−q) =
+    (−1)^{2j} D^j(q): the lift is kept for half-integer j.
+    """
+    q = np.asarray(q, dtype=float)
+    s = np.linalg.norm(q[..., 1:], axis=-1)
+    theta = 2.0 * np.arctan2(s, q[..., 0])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = np.where(s[..., None] > 0, q[..., 1:] / s[..., None], [0.0, 0.0, 1.0])
+    return rotation_representation(j, theta[..., None] * n)
