@@ -200,7 +200,8 @@ def cross_form(n: int, node: np.ndarray, row: np.ndarray, blocks: np.ndarray,
                        shape=(3 * C * d, n * d)).tocsr()
     Kd = sps.kron(sps.block_diag(list(K)) if C < 64 else _block_diag3(K),
                   sps.identity(d), format="csr")
-    return (G.conj().T @ Kd @ G).tocsr()
+    C = G.conj().T @ Kd @ G
+    return (0.5 * (C + C.conj().T)).tocsr()      # Hermitian to the last bit, not to rounding
 
 
 def _block_diag3(K: np.ndarray) -> sps.csr_matrix:

@@ -175,8 +175,9 @@ def exact_levels(name: str, params: Mapping[str, str | float] | None = None,
     """The ``count`` lowest eigenvalues λ of ∇*∇ (with multiplicity) of spin j on catalogue
     space ``name``, or None where there is no exact reference (``conformal``, ``metric``).
 
-    ``params`` and ``spin_structure`` are validated as for
-    :func:`~curvedspin.classical.spaces.make_space` (None: the default structure, all 'p').
+    ``params`` are resolved (:func:`~curvedspin.classical.spaces.resolve_space_params`:
+    names and numbers checked, formulas not parsed) and ``spin_structure`` checked
+    (:func:`~curvedspin.classical.spaces.resolve_spin_structure`; None: all 'p').
     s3: :func:`~curvedspin.quantum.peter_weyl.s3_levels`; berger: the Peter–Weyl blocks
     (2 × :func:`~curvedspin.quantum.peter_weyl.peter_weyl_spectrum`'s ħ = m = 1 energies,
     exact in floating point); s2xs1, t3: :func:`s2xs1_levels`, :func:`t3_levels`.
