@@ -27,11 +27,12 @@ representation is single-valued, so the spin structure changes nothing (as on su
 **S³, Berger**: the Peter–Weyl blocks (:func:`~curvedspin.quantum.peter_weyl.s3_levels`,
 :func:`~curvedspin.quantum.peter_weyl.peter_weyl_spectrum`, any j and ε).
 
-Completeness of the enumerations: a state with λ ≤ T has l ≤ TR² (l(l+1) − m² ≥ l for
-|m| ≤ l) and |n + δ| ≤ L√T/(2π) on each circle, so a box of quantum numbers one beyond
-those bounds holds every state with λ ≤ T. T starts at the first gap scale and is
-quadrupled until at least ``count`` states of the box lie at or below T; then the
-``count`` lowest of the box are the ``count`` lowest of all (every state outside has λ > T).
+Completeness of the enumerations: every term is ≥ 0, so a state with λ ≤ T has
+l(l+1) ≤ TR² + m² and |n + δ| ≤ L√T/(2π) on each circle; a box of quantum numbers one
+beyond those bounds holds every state with λ ≤ T. T starts at the smallest gap scale,
+min(1/R², (2π/L)²), and is quadrupled until at least ``count`` states of the box lie at or
+below T; then the ``count`` lowest of those are the ``count`` lowest of all (every state
+outside the box has λ > T).
 """
 
 from __future__ import annotations
@@ -90,8 +91,9 @@ def _lowest(box: Callable[[float], np.ndarray], count: int, T: float) -> np.ndar
     at least ``count`` lie at or below it (module doc)."""
     while True:
         vals = box(T)
-        if np.count_nonzero(vals <= T) >= count:
-            return np.sort(vals, kind="stable")[:count]
+        vals = vals[vals <= T]
+        if len(vals) >= count:
+            return np.sort(vals)[:count]
         T *= 4
 
 
@@ -123,15 +125,16 @@ def s2xs1_levels(radius: float = 1.0, length: float = _TWO_PI,
 
     def box(T: float) -> np.ndarray:
         kz = _circle(L, delta, T)
-        lmax = math.floor(T * R**2) + 1
         parts = []
         for m in weights:
-            l = float(abs(m)) + np.arange(max(lmax - math.floor(abs(m)), 0) + 1)
+            # l(l+1) ≤ TR² + m², and one more
+            lmax = (math.sqrt(4 * (T * R**2 + float(m) ** 2) + 1) - 1) / 2
+            l = float(abs(m)) + np.arange(max(math.floor(lmax - abs(m)), 0) + 2)
             s2 = np.repeat((l * (l + 1) - float(m) ** 2) / R**2, (2 * l + 1).astype(int))
             parts.append(np.add.outer(s2, kz).ravel())
         return np.concatenate(parts)
 
-    return _lowest(box, count, max(1.0 / R**2, (_TWO_PI / L) ** 2))
+    return _lowest(box, count, min(1.0 / R**2, (_TWO_PI / L) ** 2))
 
 
 def t3_levels(lengths: Sequence[float] = (_TWO_PI,) * 3, j: Fraction | float | str = 0,
@@ -186,7 +189,7 @@ def exact_levels(name: str, params: Mapping[str, str | float] | None = None,
     letters = resolve_spin_structure(name, spin_structure, params)
     j, count = _spin(j), _count(count)
     if name == "s3":
-        return s3_levels(j, count, radius=float(values["radius"]))
+        return s3_levels(j, count, radius=_positive("radius", float(values["radius"])))
     if name == "berger":
         r = peter_weyl_spectrum(j, count, radius=float(values["radius"]),
                                 eps=float(values["eps"]))

@@ -50,7 +50,8 @@ from .spin import parse_spin, so3_generators, spin_matrices
 
 __all__ = ["frame_scales", "connection_coefficients", "covariant_derivatives",
            "block_laplacian", "dirac_block", "scalar_curvature", "PeterWeylSpectrum",
-           "peter_weyl_spectrum", "s3_levels", "berger_scalar_levels"]
+           "peter_weyl_spectrum", "peter_weyl_eigenfunctions", "s3_levels",
+           "berger_scalar_levels"]
 
 _EPS3 = np.zeros((3, 3, 3))
 for _a, _b, _c in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
@@ -137,7 +138,11 @@ class PeterWeylSpectrum:
     """The lowest levels of a spin-j particle on a Berger sphere (ε = 1: round S³).
 
     ``energies`` (with multiplicity, ascending) are ħ²/2m times the eigenvalues of ∇*∇;
-    ``block_spins`` the Peter–Weyl spin a of each; ``blocks`` the spins solved.
+    ``block_spins`` the Peter–Weyl spin a of each; ``blocks`` the spins solved;
+    ``copies`` the index u of each level's left factor and ``coefficients`` its block
+    eigenvector c (length (2a+1)(2j+1), unit norm): the eigenfunction is
+    ψ_σ(q) = √((2a+1)/Vol) Σ_v D^a(q)_{uv} c_{vσ} in the left-invariant frame
+    (:func:`peter_weyl_eigenfunctions`).
     """
 
     j: Fraction
@@ -146,6 +151,8 @@ class PeterWeylSpectrum:
     energies: np.ndarray
     block_spins: np.ndarray
     blocks: list[Fraction] = field(default_factory=list)
+    copies: np.ndarray | None = None
+    coefficients: list[np.ndarray] = field(default_factory=list)
 
     def multiplets(self, rtol: float = 1e-9) -> list[tuple[float, int]]:
         """(energy, multiplicity) of the distinct levels, the top one possibly cut."""
@@ -185,6 +192,8 @@ def peter_weyl_spectrum(j: Fraction | float | str, k: int, *, radius: float = 1.
     scale = hbar**2 / (2 * mass)
     values: list[np.ndarray] = []
     spins: list[np.ndarray] = []
+    copies: list[np.ndarray] = []
+    vectors: list[np.ndarray] = []
     blocks: list[Fraction] = []
     a = Fraction(0)
     while True:
@@ -195,10 +204,13 @@ def peter_weyl_spectrum(j: Fraction | float | str, k: int, *, radius: float = 1.
             bound = max(math.sqrt(max(mu, 0.0)) - a_norm, 0.0) ** 2 * scale
             if bound > kth * (1 + 1e-12):
                 break
-        w = np.linalg.eigvalsh(block_laplacian(a, j, c)) * scale
+        w, V = np.linalg.eigh(block_laplacian(a, j, c))
+        w = w * scale
         mult = int(2 * a) + 1
         values.append(np.repeat(w, mult))
         spins.append(np.full(len(w) * mult, float(a)))
+        copies.append(np.tile(np.arange(mult), len(w)))
+        vectors.extend(V[:, i] for i in range(len(w)) for _ in range(mult))
         blocks.append(a)
         a += Fraction(1, 2)
         if len(blocks) > 4 * k + 8 * dj:        # the bound always stops it long before
@@ -206,7 +218,32 @@ def peter_weyl_spectrum(j: Fraction | float | str, k: int, *, radius: float = 1.
     E = np.concatenate(values)
     order = np.argsort(E, kind="stable")[:k]
     return PeterWeylSpectrum(j=j, radius=float(radius), eps=float(eps), energies=E[order],
-                             block_spins=np.concatenate(spins)[order], blocks=blocks)
+                             block_spins=np.concatenate(spins)[order], blocks=blocks,
+                             copies=np.concatenate(copies)[order],
+                             coefficients=[vectors[i] for i in order])
+
+
+def peter_weyl_eigenfunctions(spectrum: PeterWeylSpectrum, q: np.ndarray) -> np.ndarray:
+    """The eigenfunctions of a :class:`PeterWeylSpectrum` at the unit quaternions ``q``
+    (P, 4) of S³ = SU(2): (P·(2j+1), k), node-major, components in the left-invariant frame
+    E_a (basis |j, m⟩, m = j … −j), L²-normalised on the Berger sphere of the spectrum
+    (∫|ψ|² dV = 1, Vol = 2π²R³ε; Schur orthogonality ∫|D^a_uv|² = Vol/(2a+1))."""
+    from .spin import su2_representation
+
+    q = np.asarray(q, dtype=float)
+    dj = int(2 * spectrum.j) + 1
+    vol = 2 * math.pi**2 * spectrum.radius**3 * spectrum.eps
+    out = np.empty((len(q) * dj, len(spectrum.energies)), dtype=complex)
+    cache: dict[float, np.ndarray] = {}
+    for n, (a, u, c) in enumerate(zip(spectrum.block_spins, spectrum.copies,
+                                      spectrum.coefficients, strict=True)):
+        if a not in cache:
+            cache[a] = su2_representation(Fraction(a).limit_denominator(2), q)
+        da = int(round(2 * a)) + 1
+        rows = cache[a][:, u, :]                                   # (P, 2a+1)
+        psi = rows @ c.reshape(da, dj) * math.sqrt(da / vol)       # (P, 2j+1)
+        out[:, n] = psi.reshape(-1)
+    return out
 
 
 def s3_levels(j: Fraction | float | str, k: int, radius: float = 1.0) -> np.ndarray:

@@ -106,8 +106,9 @@ class SpectrumResult:
         """A JSON-ready summary; ``curvedspin eigs --json`` prints exactly this object, and
         its keys are a contract for scripts: ``surface, params, spin, method, resolution,
         dof, eigenvalues, exact, multiplets [{energy, multiplicity}], timings,
-        spin_structure``, plus ``euler_characteristic, total_holonomy`` (mesh) or ``m``
-        (axisym)."""
+        spin_structure, dimension`` (2 or 3), plus ``euler_characteristic,
+        total_holonomy`` (mesh), ``m`` (axisym), or ``space``, ``shape`` and
+        ``reduced_axes`` (a 3D space; ``surface`` holds its name too)."""
         info = self.info
         return {
             "surface": self.surface, "params": self.params, "spin": str(self.spin),
@@ -118,20 +119,33 @@ class SpectrumResult:
                            for m in self.multiplets],
             "timings": {key: round(val, 6) for key, val in self.timings.items()},
             "spin_structure": info.get("spin_structure"),
+            "dimension": info.get("dimension", 2),
+            **({"space": self.surface} if info.get("dimension", 2) == 3 else {}),
             **{key: info[key] for key in ("euler_characteristic", "total_holonomy")
                if key in info},
             **({"m": [float(x) for x in info["m"]]} if "m" in info else {}),
+            **{key: list(info[key]) for key in ("shape", "reduced_axes") if key in info
+               and info.get("dimension", 2) == 3},
         }
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The arrays :meth:`save` writes (the npz keys of ``curvedspin eigs --out`` are a
         contract): ``eigenvalues, eigenvectors, xyz, mass`` (node areas: Σ mass·|ψ|² = 1),
         ``exact`` (empty where unknown), ``spin``, and ``m`` (axisym)."""
-        payload = {"eigenvalues": self.eigenvalues, "eigenvectors": self.eigenvectors,
+        payload = {"eigenvalues": self.eigenvalues,
+                   "eigenvectors": np.asarray(self.eigenvectors),
                    "xyz": self.xyz, "mass": self.areas, "spin": float(self.spin),
                    "exact": self.exact if self.exact is not None else np.array([])}
         if "m" in self.info:
             payload["m"] = self.info["m"]
+        if self.info.get("dimension", 2) == 3:
+            # 3D: ψ node-major with 2j+1 components (m = j … −j) per node, the nodes'
+            # coordinates, and the cell shape they are ordered by (C order)
+            payload["components"] = int(self.info["components"])
+            payload["coords"] = np.asarray(self.info["sample_coords"])
+            payload["shape"] = np.array(self.info["sample_shape"])
+            if "bloch" in self.info:
+                payload["bloch"] = np.asarray(self.info["bloch"])
         return payload
 
     def save(self, path: str | Path) -> None:

@@ -45,7 +45,7 @@ __all__ = ["solve_space", "SPACE_METHODS", "DEFAULT_RESOLUTION_3D", "grid3d_shap
 
 SPACE_METHODS = ("spectral", "grid")
 SPECTRAL_SPACES = ("s3", "berger", "s2xs1", "t3")
-DEFAULT_RESOLUTION_3D = 32
+DEFAULT_RESOLUTION_3D = 48
 # multiplet tolerance: above the O(h²) splitting the grid leaves in a degenerate level at the
 # default resolution (≲ 2e-3 relative, measured), rounding level for the exact spectra
 GROUP_RTOL_3D = {"grid": 3e-3, "spectral": 1e-9}
@@ -53,8 +53,10 @@ _LARGE = 200_000              # unknowns above which a memory estimate is report
 
 
 def grid3d_shape(manifold, n: int) -> tuple[int, int, int]:
-    """Cells per axis: n across the first coordinate, the others in proportion to the
-    length of their longest coordinate line (sampled on a 9 × 9 × 65 grid per axis)."""
+    """Cells per axis: n across the first coordinate, n·r_d across the others with r_d ≥ 1
+    the integer nearest the ratio of the longest coordinate lines (sampled on a 9 × 9 × 65
+    grid per axis): integer ratios keep every h_d proportional to 1/n, which Richardson
+    extrapolation over a ladder of n needs."""
     lengths = []
     for d in range(3):
         grids = []
@@ -67,7 +69,7 @@ def grid3d_shape(manifold, n: int) -> tuple[int, int, int]:
         line = np.sqrt(np.abs(g[..., d, d]))
         lo, hi = manifold.domain[d]
         lengths.append(float(np.max(np.mean(line, axis=d))) * (hi - lo))
-    return tuple(max(3, int(round(n * L / lengths[0]))) for L in lengths)
+    return tuple(max(3, n * max(1, int(round(L / lengths[0])))) for L in lengths)
 
 
 def estimate_grid3d_memory(nodes: int, dim: int, k: int) -> int:
@@ -142,6 +144,10 @@ def solve_space(space: str = "s3", *, params: Mapping[str, str | float] | None =
         manifold = make_space(space, values)
         res = _solve_grid(manifold, j, k, resolution or DEFAULT_RESOLUTION_3D,
                           spin_structure, scale, solver, threads, memory_report)
+        from curvedspin.classical.spaces import SPACES
+
+        res.xyz = _points(space, values, res.info["sample_coords"])
+        res.info["coordinates"] = SPACES[space].coords
         exact = _exact(space, values, j, k, spin_structure)
         res.exact = None if exact is None else scale * exact
     res.surface, res.params = space, values
@@ -169,16 +175,26 @@ def _exact(space: str, values: dict, j: Fraction, k: int,
 
 def _solve_spectral(space: str, values: dict, j: Fraction, k: int,
                     spin_structure: str | None, scale: float) -> SpectrumResult:
+    from curvedspin.classical.spaces import SPACES
+
+    from .spectral3d import SAMPLE_SHAPE, spectral_eigenpairs
+
     t0 = time.perf_counter()
     levels = _exact(space, values, j, k, spin_structure)
+    lam, vec, coords, weights = spectral_eigenpairs(space, values, j, k, spin_structure)
     t1 = time.perf_counter()
+    if np.max(np.abs(lam - levels)) > 1e-9 * max(1.0, float(np.max(np.abs(levels)))):
+        raise RuntimeError("the sampled eigenfunctions and the exact levels disagree (a bug)")
     E = scale * np.asarray(levels, dtype=float)
     return SpectrumResult(
         surface=space, params=values, spin=j, method="spectral", resolution=None,
-        dof=len(E), eigenvalues=E, eigenvectors=np.zeros((0, len(E)), complex),
-        xyz=np.zeros((0, 4)), areas=np.zeros(0), multiplets=[], exact=E.copy(),
+        dof=len(E), eigenvalues=E, eigenvectors=vec,
+        xyz=_points(space, values, coords), areas=weights, multiplets=[], exact=E.copy(),
         timings={"assemble_s": 0.0, "solve_s": t1 - t0},
-        info={"dimension": 3, "spin_structure": spin_structure, "components": int(2 * j) + 1})
+        info={"dimension": 3, "spin_structure": spin_structure, "components": int(2 * j) + 1,
+              "sample_shape": SAMPLE_SHAPE[space], "sample_coords": coords,
+              "coordinates": SPACES[space].coords,
+              "frame": "left-invariant" if space in ("s3", "berger") else "chart"})
 
 
 def _solve_grid(manifold, j: Fraction, k: int, n: int, spin_structure: str | None,
@@ -242,9 +258,10 @@ def _solve_grid(manifold, j: Fraction, k: int, n: int, spin_structure: str | Non
         info["positivity_margin"] = bundle.info["positivity_margin"]
         E, vectors, coords, mass = scale * w, v, bundle.xyz, bundle.mass
     info["volume"] = float(np.sum(mass))
+    info["sample_shape"], info["sample_coords"], info["frame"] = shape, coords, "chart"
     return SpectrumResult(
         surface="", params={}, spin=j, method="grid", resolution=n, dof=nodes * dim,
-        eigenvalues=E, eigenvectors=vectors, xyz=_embed(manifold, coords), areas=mass,
+        eigenvalues=E, eigenvectors=vectors, xyz=coords, areas=mass,
         multiplets=[], timings={"assemble_s": t1 - t0, "solve_s": t2 - t1}, info=info)
 
 
@@ -261,11 +278,12 @@ def _full_mass(grid, axes, reduced) -> np.ndarray:
     return np.broadcast_to(block, tuple(ax.n for ax in axes)).ravel().copy()
 
 
-def _embed(manifold, coords: np.ndarray) -> np.ndarray:
-    """Node positions in the space's embedding (its coordinates where it has none)."""
-    from curvedspin.classical.spaces import embed_points
+def _points(space: str, values: dict, coords: np.ndarray) -> np.ndarray:
+    """Node positions in the space's embedding (R⁴ for S³ and Berger; its coordinates
+    where it has none)."""
+    from curvedspin.classical.spaces import space_points
 
-    return embed_points(manifold, coords)
+    return space_points(space, list(np.asarray(coords).T), values)
 
 
 class BlochVectors:

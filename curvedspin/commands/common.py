@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import itertools
 import os
 import sys
 import warnings
@@ -78,11 +79,18 @@ def add_surface_arguments(parser: argparse.ArgumentParser) -> None:
                         "(repeatable)")
 
 
+SPIN_STRUCTURES = ("pp", "pa", "ap", "aa",
+                   *("".join(c) for c in itertools.product("pa", repeat=3)))
+
+
 def add_spin_structure_argument(parser: argparse.ArgumentParser) -> None:
-    """``--spin-structure pp|pa|ap|aa`` (default: None, the discretisation's pp)."""
-    parser.add_argument("--spin-structure", default=None, choices=("pp", "pa", "ap", "aa"),
-                        help="spinor periodicity round the two coordinate loops of a "
-                        "torus-like surface, in the coordinate frame (default pp); "
+    """``--spin-structure`` (default: None, all 'p'): two letters on a surface, one per
+    periodic coordinate of a 3D space (see ``curvedspin spaces``)."""
+    parser.add_argument("--spin-structure", default=None, choices=SPIN_STRUCTURES,
+                        metavar="{pp,pa,ap,aa,ppp,...,aaa}",
+                        help="spinor periodicity (p or a) round each coordinate loop, in "
+                        "the coordinate frame: two letters on a torus-like surface, one "
+                        "per periodic coordinate of a 3D space (default all p); "
                         "half-integer spin only")
 
 

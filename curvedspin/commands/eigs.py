@@ -1,8 +1,12 @@
 """``curvedspin eigs`` (the default command): the k lowest levels of Hψ = E Mψ.
 
-    curvedspin [eigs] [--surface sphere] [--param radius=1] [--spin S]
-               [--method auto|axisym|grid|mesh] [--resolution N] [--k K] [--hbar H]
-               [--mass M] [--json] [--out FILE.npz] [--plot FILE.png] [--quiet]
+    curvedspin [eigs] [--surface sphere | --space s3] [--param radius=1] [--spin S]
+               [--method auto|axisym|grid|mesh|spectral] [--resolution N] [--k K]
+               [--hbar H] [--mass M] [--json] [--out FILE.npz] [--plot FILE.png] [--quiet]
+
+``--space`` names a surface or a three-dimensional space (``curvedspin spaces``); a 3D space
+is solved by :func:`curvedspin.quantum.solve3d.solve_space` (spin j ≥ 0, methods spectral
+and grid), with the same --json keys plus ``dimension`` (and ``space``).
 
 Start-up: this module imports only argparse/json and the shared command helpers; the library
 (numpy, scipy; sympy only where a symbolic Manifold is built, matplotlib only for --plot) is
@@ -18,6 +22,7 @@ from pathlib import Path
 
 from .common import (
     PLOT_FORMATS,
+    UsageError,
     add_spin_structure_argument,
     add_surface_arguments,
     add_units_arguments,
@@ -35,17 +40,23 @@ DEFAULT_SPIN = "1"   # evolve's and compare's is 0: a defaulted spin is named on
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("eigs", help="the k lowest levels (the default command)")
     add_surface_arguments(p)
+    p.add_argument("--space", default=None, help="a 3D space (s3, berger, s2xs1, t3, "
+                   "conformal, metric) or a surface; see `curvedspin spaces`")
     p.add_argument("--mesh", type=Path, help="a triangle mesh file (OBJ, OFF, PLY, STL) "
                    "instead of --surface; boundary vertices are Dirichlet (psi = 0)")
     p.add_argument("--spin", default=None, help="spin weight s: integer or half-integer "
                    "(1, -2, 1/2, 0.5); default 1")
-    p.add_argument("--method", default="auto", choices=("auto", "grid", "mesh", "axisym"),
-                   help="discretisation: auto = axisym on surfaces of revolution, else mesh")
+    p.add_argument("--method", default="auto",
+                   choices=("auto", "grid", "mesh", "axisym", "spectral"),
+                   help="discretisation: auto = axisym on surfaces of revolution, else mesh; "
+                   "3D spaces: spectral (exact: s3, berger, s2xs1, t3) or grid, auto = "
+                   "spectral where it exists")
     p.add_argument("--resolution", type=int, default=None,
                    help="grid: cells across the first coordinate (default 128); mesh: "
                    "icosphere level on sphere/spheroid (default 6), else cells across the "
                    "first coordinate (default 96); axisym: basis functions per azimuthal "
-                   "block (default automatic)")
+                   "block (default automatic); 3D grid: cells across the first "
+                   "coordinate (default 48)")
     add_spin_structure_argument(p)
     p.add_argument("--k", type=int, default=20, help="number of eigenpairs (default 20)")
     add_units_arguments(p)
@@ -74,7 +85,21 @@ def run(args: argparse.Namespace) -> int:
 
     check_output(args.out, (".npz",), "--out")
     check_output(args.plot, PLOT_FORMATS, "--plot")
+    if args.space is not None:
+        from curvedspin.classical.surfaces import SURFACES
+
+        if args.surface != "sphere" or args.mesh is not None:
+            raise UsageError("give one of --space, --surface or --mesh")
+        if args.space not in SURFACES:
+            return run_space(args)
+        args.surface = args.space
     check_mesh_or_surface(args)
+    if args.method == "spectral":
+        raise UsageError("--method spectral is for 3D spaces (--space); a surface's exact "
+                         "spectral method is axisym")
+    if args.spin_structure is not None and len(args.spin_structure) != 2:
+        raise UsageError(f"--spin-structure {args.spin_structure}: a surface takes two "
+                         "letters (pp, pa, ap, aa)")
     spin_defaulted = take_default_spin(args, DEFAULT_SPIN)
     label = args.mesh.name if args.mesh is not None else args.surface
     if args.extrapolate is not None:
@@ -103,6 +128,40 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_space(args: argparse.Namespace) -> int:
+    """``eigs --space NAME`` for a three-dimensional space."""
+    from curvedspin.quantum.solve3d import solve_space
+
+    if args.method in ("mesh", "axisym"):
+        raise UsageError(f"--method {args.method} is for surfaces; a 3D space takes "
+                         "spectral or grid")
+    if args.extrapolate is not None:
+        from .extrapolate import run_extrapolation
+
+        args.surface = args.space
+        return run_extrapolation(args, take_default_spin(args, DEFAULT_SPIN))
+    spin_defaulted = take_default_spin(args, DEFAULT_SPIN)
+    with progress(1, args.quiet, f"{args.space}: eigenpairs") as bar:
+        res = solve_space(args.space, params=dict(args.param), spin=args.spin,
+                          method=args.method, resolution=args.resolution, k=args.k,
+                          hbar=args.hbar, mass=args.mass, spin_structure=args.spin_structure,
+                          solver=args.solver, threads=args.threads,
+                          memory_report=None if args.quiet else _report)
+        bar.update()
+    if args.out is not None:
+        res.save(args.out)
+    if args.plot is not None:
+        from curvedspin.plotting import plot_space_spectrum
+
+        atomic_write(args.plot, lambda tmp: plot_space_spectrum(res, tmp))
+    note_default_spin(args, spin_defaulted, res.spin)
+    if args.json:
+        print(json.dumps(summary(res)))
+    else:
+        print(format_table(res))
+    return 0
+
+
 def _report(line: str) -> None:
     import sys
 
@@ -118,8 +177,15 @@ def format_table(res) -> str:
     """The human-readable report: one row per eigenvalue, then unknowns and timings."""
     pars = ", ".join(f"{k}={v:g}" if not isinstance(v, str) else f"{k}={v}"
                      for k, v in res.params.items())
-    lines = [f"{res.surface} ({pars}), spin s = {res.spin}, method {res.method}, "
-             f"resolution {res.resolution}"]
+    if res.info.get("dimension", 2) == 3:
+        shape = res.info.get("shape")
+        lines = [f"{res.surface} ({pars}), spin j = {res.spin} ({2 * res.spin + 1} "
+                 f"components), method {res.method}"
+                 + ("" if shape is None else f", resolution {res.resolution} "
+                    f"({shape[0]}x{shape[1]}x{shape[2]} cells)")]
+    else:
+        lines = [f"{res.surface} ({pars}), spin s = {res.spin}, method {res.method}, "
+                 f"resolution {res.resolution}"]
     if "euler_characteristic" in res.info:
         lines.append(f"Euler characteristic {res.info['euler_characteristic']}, total "
                      f"holonomy {res.info['total_holonomy'] / (2 * 3.141592653589793):.10f}·2π"
