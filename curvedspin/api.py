@@ -42,21 +42,24 @@ def spectrum(space: str | Manifold | RevolutionProfile = "sphere", *,
              mesh: str | Path | None = None, hbar: float = 1.0, mass: float = 1.0,
              spin_structure: str | None = None, solver: str = "auto",
              threads: int | None = None) -> SpectrumResult:
-    """The k lowest levels of Ĥ = (ħ²/2m) D*D, D = d − isω, for spin weight s.
+    """The k lowest levels of Ĥ = (ħ²/2m) D*D, D = d − isω, for spin weight s — or, on a
+    three-dimensional space, of Ĥ = (ħ²/2m) ∇*∇ for spin j (:func:`curvedspin.solve_space`).
 
     Parameters
     ----------
     space
         A catalogue name (``"sphere"``, ``"spheroid"``, ``"torus"``, ``"revolution"``,
-        ``"graph"``: :data:`curvedspin.SURFACES`), a :class:`~curvedspin.Manifold`, or a
-        numeric revolution profile (axisym only).
+        ``"graph"``: :data:`curvedspin.SURFACES`; ``"s3"``, ``"berger"``, ``"s2xs1"``,
+        ``"t3"``, ``"conformal"``, ``"metric"``: :data:`curvedspin.SPACES`), a
+        :class:`~curvedspin.Manifold`, or a numeric revolution profile (axisym only).
     params
         The catalogue surface's parameters, e.g. ``{"radius": 2}``; formulas as text.
     spin
         The spin weight s, integer or half-integer (``1``, ``"1/2"``, ``-1.5``).
     method
         ``"auto"`` (axisym on surfaces of revolution, else mesh), ``"axisym"``, ``"grid"``
-        or ``"mesh"``.
+        or ``"mesh"``; on a 3D space ``"spectral"`` (exact) or ``"grid"`` (auto: spectral
+        where it exists).
     resolution, k
         The discretisation's resolution (None: its default) and the number of levels.
     mesh
@@ -64,7 +67,8 @@ def spectrum(space: str | Manifold | RevolutionProfile = "sphere", *,
     hbar, mass
         Units (default 1): the energies are eigenvalues of Ĥ.
     spin_structure
-        ``"pp"``, ``"pa"``, ``"ap"`` or ``"aa"`` on torus-like surfaces (half-integer s).
+        ``"pp"``, ``"pa"``, ``"ap"`` or ``"aa"`` on torus-like surfaces (half-integer s);
+        one letter per periodic coordinate on a 3D space.
     solver, threads
         The sparse eigen-solver of grid and mesh and its threads.
 
@@ -80,8 +84,21 @@ def spectrum(space: str | Manifold | RevolutionProfile = "sphere", *,
     >>> r = cs.spectrum("sphere", spin=1, k=8)
     >>> r.multiplets[0].multiplicity
     3
+    >>> cs.spectrum("s3", spin="1/2", k=4).multiplets[0].multiplicity
+    4
     """
     from curvedspin.quantum.solve import solve_spectrum
+
+    if isinstance(space, str) and mesh is None:
+        from curvedspin.classical.spaces import SPACES
+
+        if space in SPACES:
+            from curvedspin.quantum.solve3d import solve_space
+
+            return solve_space(space, params=params, spin=spin, method=method,
+                               resolution=resolution, k=k, hbar=hbar, mass=mass,
+                               spin_structure=spin_structure, solver=solver,
+                               threads=threads)
 
     return solve_spectrum(space, params=params, spin=spin, method=method,
                           resolution=resolution, k=k, mesh=mesh, hbar=hbar, mass=mass,

@@ -175,13 +175,26 @@ def richardson_spectrum(surface: str = "sphere", params: Mapping[str, str | floa
     """Extrapolated multiplet energies of Ĥ = (ħ²/2m) D*D from a refinement ladder.
 
     ``levels`` are resolutions of ``method`` ("mesh" or "grid"), coarse to fine, each
-    halving h (see :func:`ladder`). ``k`` eigenpairs are computed per rung (default: on the
-    sphere every level with l ≤ max(6, |s|), else 20); only complete multiplets are kept.
+    halving h (see :func:`ladder`); ``surface`` may be a 3D space of
+    :data:`curvedspin.classical.spaces.SPACES` (grid, h ∝ dof^{-1/3}). ``k`` eigenpairs
+    are computed per rung (default: on the sphere every level with l ≤ max(6, |s|), else
+    20); only complete multiplets are kept.
     ``on_level(i)`` is called after each rung (progress bars).
     """
+    from curvedspin.classical.spaces import SPACES
+
     from .solve import GROUP_RTOL, solve_spectrum
 
     s = parse_spin(spin)
+    three_d = surface in SPACES
+    if three_d:
+        from .solve3d import GROUP_RTOL_3D, solve_space
+
+        def solve_spectrum(name, **kw):    # noqa: F811 — the 3D space's solver, same call
+            kw.pop("method")
+            return solve_space(name, method="grid", **kw)
+
+        GROUP_RTOL = GROUP_RTOL_3D         # noqa: N806
     if method not in ("mesh", "grid"):
         raise ExtrapolationError(f"extrapolate needs method mesh or grid, not {method}",
                                  params=("extrapolate",))
@@ -227,7 +240,8 @@ def richardson_spectrum(surface: str = "sphere", params: Mapping[str, str | floa
             raw[i, j] = E[bounds[j]:bounds[j + 1]].mean()
         _check_separated(E, bounds, levels[i])
     dof = np.array([r.dof for r in results])
-    h = dof.astype(float) ** -0.5
+    # h ∝ dof^{-1/dimension} (3D: cells per axis ∝ resolution, integer ratios)
+    h = dof.astype(float) ** (-1.0 / (3 if three_d else 2))
     tab = richardson_tableau(raw, h)
     best = tab[-1][-1]
     est = np.abs(best - tab[-2][-1])

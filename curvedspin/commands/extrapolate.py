@@ -28,16 +28,29 @@ def run_extrapolation(args: argparse.Namespace, spin_defaulted: bool = False) ->
     if args.mesh is not None:
         raise UsageError("--extrapolate needs a catalogue surface (a refinement ladder), "
                          "not a mesh file")
-    method = "mesh" if args.method == "auto" else args.method
+    from curvedspin.classical.spaces import SPACES as _SPACES
+
+    default_method = "grid" if args.surface in _SPACES else "mesh"
+    method = default_method if args.method == "auto" else args.method
     if method not in ("mesh", "grid"):
         raise UsageError(f"--extrapolate needs --method mesh or grid, not {method}")
     if args.extrapolate < 2:
         raise UsageError(f"--extrapolate needs at least 2 rungs, got {args.extrapolate}")
-    manifold = make_surface(args.surface, dict(args.param))
-    finest = (default_resolution(manifold, method) if args.resolution is None
-              else args.resolution)
-    levels = ladder(method, finest, args.extrapolate,
-                    icosphere=manifold.name in ("sphere", "spheroid"))
+    from curvedspin.classical.spaces import SPACES
+
+    if args.surface in SPACES:          # a 3D space: its grid, h ∝ 1/resolution
+        from curvedspin.quantum.solve3d import DEFAULT_RESOLUTION_3D
+
+        if method != "grid":
+            raise UsageError("--extrapolate on a 3D space needs --method grid")
+        finest = DEFAULT_RESOLUTION_3D if args.resolution is None else args.resolution
+        levels = ladder("grid", finest, args.extrapolate, icosphere=False)
+    else:
+        manifold = make_surface(args.surface, dict(args.param))
+        finest = (default_resolution(manifold, method) if args.resolution is None
+                  else args.resolution)
+        levels = ladder(method, finest, args.extrapolate,
+                        icosphere=manifold.name in ("sphere", "spheroid"))
     with progress(len(levels), args.quiet, f"{args.surface}: ladder {list(levels)}") as bar:
         res = richardson_spectrum(args.surface, params=dict(args.param), spin=args.spin,
                                   method=method, levels=levels, k=args.k, hbar=args.hbar,
@@ -65,7 +78,10 @@ def run_extrapolation(args: argparse.Namespace, spin_defaulted: bool = False) ->
 
 def format_extrapolation(res) -> str:
     """One row per multiplet: extrapolated energy, its estimated and (sphere) true error."""
-    lines = [f"{res.surface}, spin s = {res.spin}, method {res.method}: Richardson over "
+    from curvedspin.classical.spaces import SPACES
+
+    label = "j" if res.surface in SPACES else "s"
+    lines = [f"{res.surface}, spin {label} = {res.spin}, method {res.method}: Richardson over "
              f"resolutions {list(res.levels)} ({', '.join(f'{d:,}' for d in res.dof)} "
              "unknowns)"]
     head = (f"{'mult':>4} {'E (extrapolated)':>18} {'est. error':>10} {'finest raw':>14} "
