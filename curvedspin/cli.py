@@ -50,7 +50,7 @@ def configure_process() -> None:
 
 PROG = "curvedspin"
 # sub-command name -> module in curvedspin.commands; the first is the default
-SUBCOMMANDS = {"eigs": "eigs", "surfaces": "surfaces", "evolve": "evolve",
+SUBCOMMANDS = {"eigs": "eigs", "surfaces": "surfaces", "spaces": "spaces", "evolve": "evolve",
                "classical": "classical", "compare": "compare", "sweep": "sweep"}
 
 

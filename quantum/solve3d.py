@@ -26,6 +26,7 @@ the nodes' embedding (R⁴ for S³ and the Berger spheres, see
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable, Mapping
@@ -108,7 +109,7 @@ def solve_space(space: str = "s3", *, params: Mapping[str, str | float] | None =
     solver, threads, memory_report
         As :func:`curvedspin.quantum.solve.solve_spectrum` (the sparse path only).
     """
-    from curvedspin.classical.spaces import make_space, resolve_space_params
+    from curvedspin.classical.spaces import resolve_space_params
 
     j = parse_spin(spin)
     if j < 0:
@@ -128,7 +129,7 @@ def solve_space(space: str = "s3", *, params: Mapping[str, str | float] | None =
     if method not in SPACE_METHODS:
         raise InputError(f"unknown method {method!r} for a 3D space (known: auto, "
                          f"{', '.join(SPACE_METHODS)})", params=("method",))
-    _check_spin_structure(space, spin_structure)
+    _check_spin_structure(space, values, spin_structure)
     t0 = time.perf_counter()
     scale = hbar ** 2 / (2 * mass)
     if method == "spectral":
@@ -141,7 +142,7 @@ def solve_space(space: str = "s3", *, params: Mapping[str, str | float] | None =
                              params=("resolution",))
         res = _solve_spectral(space, values, j, k, spin_structure, scale)
     else:
-        manifold = make_space(space, values)
+        manifold = _space(space, tuple(sorted(values.items())))
         res = _solve_grid(manifold, j, k, resolution or DEFAULT_RESOLUTION_3D,
                           spin_structure, scale, solver, threads, memory_report)
         from curvedspin.classical.spaces import SPACES
@@ -156,10 +157,19 @@ def solve_space(space: str = "s3", *, params: Mapping[str, str | float] | None =
     return res
 
 
-def _check_spin_structure(space: str, spin_structure: str | None) -> None:
+@functools.lru_cache(maxsize=8)
+def _space(name: str, items: tuple):
+    """The catalogue space, built once per parameter set (its symbolic geometry takes
+    seconds; a resolution ladder or a sweep asks for the same space again)."""
+    from curvedspin.classical.spaces import make_space
+
+    return make_space(name, dict(items))
+
+
+def _check_spin_structure(space: str, values: dict, spin_structure: str | None) -> None:
     from curvedspin.classical.spaces import space_spin_structures
 
-    allowed = space_spin_structures(space)
+    allowed = space_spin_structures(space, values)
     if spin_structure is not None and spin_structure not in allowed:
         raise InputError(f"spin structure {spin_structure!r} is not one of {space}'s "
                          f"({', '.join(allowed)})", params=("spin_structure",))
@@ -181,14 +191,16 @@ def _solve_spectral(space: str, values: dict, j: Fraction, k: int,
 
     t0 = time.perf_counter()
     levels = _exact(space, values, j, k, spin_structure)
-    lam, vec, coords, weights = spectral_eigenpairs(space, values, j, k, spin_structure)
+    lam, vec, coords, weights = spectral_eigenpairs(space, values, j, k, spin_structure,
+                                                    lazy=True)
     t1 = time.perf_counter()
     if np.max(np.abs(lam - levels)) > 1e-9 * max(1.0, float(np.max(np.abs(levels)))):
         raise RuntimeError("the sampled eigenfunctions and the exact levels disagree (a bug)")
     E = scale * np.asarray(levels, dtype=float)
     return SpectrumResult(
         surface=space, params=values, spin=j, method="spectral", resolution=None,
-        dof=len(E), eigenvalues=E, eigenvectors=vec,
+        dof=len(E), eigenvalues=E,
+        eigenvectors=LazyVectors((len(weights) * (int(2 * j) + 1), len(E)), full=vec),
         xyz=_points(space, values, coords), areas=weights, multiplets=[], exact=E.copy(),
         timings={"assemble_s": 0.0, "solve_s": t1 - t0},
         info={"dimension": 3, "spin_structure": spin_structure, "components": int(2 * j) + 1,
@@ -286,7 +298,39 @@ def _points(space: str, values: dict, coords: np.ndarray) -> np.ndarray:
     return space_points(space, list(np.asarray(coords).T), values)
 
 
-class BlochVectors:
+class LazyVectors:
+    """Eigenvectors (nodes·(2j+1), k) computed when first used: ``full()`` builds them all
+    (then cached), or ``column(n)`` one at a time. ``vectors[:, n]`` takes one column,
+    ``np.asarray(vectors)`` every column (arrays at the default 3D resolutions run to
+    hundreds of MB, which a run that only prints levels never builds)."""
+
+    def __init__(self, shape: tuple[int, int], *, full=None, column=None) -> None:
+        self.shape = (int(shape[0]), int(shape[1]))
+        self.dtype = np.dtype(complex)
+        self.ndim = 2
+        self._full, self._column, self._cache = full, column, None
+
+    def column(self, n: int) -> np.ndarray:
+        if self._column is not None and self._cache is None:
+            return self._column(n)
+        return np.asarray(self)[:, n]
+
+    def __getitem__(self, key):
+        if isinstance(key, tuple) and len(key) == 2 and isinstance(key[1], int | np.integer):
+            return self.column(int(key[1]))[key[0]]
+        return np.asarray(self)[key]
+
+    def __array__(self, dtype=None, copy=None) -> np.ndarray:
+        if self._cache is None:
+            self._cache = (self._full() if self._full is not None else
+                           np.stack([self._column(n) for n in range(self.shape[1])], 1))
+        return self._cache if dtype is None else self._cache.astype(dtype)
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+
+class BlochVectors(LazyVectors):
     """The eigenvectors of a Bloch-reduced grid on the whole grid, expanded on demand:
     ψ(i) = φ(i_rest) e^{iκ·i_red}/√(Π N_red) (M-orthonormal like the block's φ). Columns
     are built when indexed (``vectors[:, n]``) or all at once by ``np.asarray``; the
@@ -297,11 +341,10 @@ class BlochVectors:
         axes = op.grid.axes
         self._shape = tuple(ax.n for ax in axes)
         self.dim = op.dim
-        self.shape = (int(np.prod(self._shape)) * self.dim, len(spectrum.eigenvalues))
-        self.dtype = np.dtype(complex)
-        self.ndim = 2
+        super().__init__((int(np.prod(self._shape)) * self.dim, len(spectrum.eigenvalues)),
+                         column=self._expand)
 
-    def column(self, n: int) -> np.ndarray:
+    def _expand(self, n: int) -> np.ndarray:
         op, bs = self._op, self._bs
         axes = op.grid.axes
         red = op.reduced
@@ -316,15 +359,3 @@ class BlochVectors:
             wave = np.exp(1j * bs.kappa[n, col] * np.arange(axes[d].n)).reshape(shape)
             out = out * wave
         return np.broadcast_to(out, (*self._shape, self.dim)).reshape(-1).copy()
-
-    def __getitem__(self, key):
-        if isinstance(key, tuple) and len(key) == 2 and isinstance(key[1], int | np.integer):
-            return self.column(int(key[1]))[key[0]]
-        return np.asarray(self)[key]
-
-    def __array__(self, dtype=None, copy=None) -> np.ndarray:
-        out = np.stack([self.column(n) for n in range(self.shape[1])], axis=1)
-        return out if dtype is None else out.astype(dtype)
-
-    def __len__(self) -> int:
-        return self.shape[0]

@@ -41,16 +41,18 @@ def _centres(domain: list[tuple[float, float]], shape: tuple[int, ...]
 
 
 def spectral_eigenpairs(space: str, values: dict, j: Fraction, k: int,
-                        spin_structure: str | None
-                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                        spin_structure: str | None, *, lazy: bool = False):
     """(levels (k,), vectors (P·(2j+1), k), coordinates (P, 3), masses (P,)) of the exact
-    spectrum of ``space``, sampled on :data:`SAMPLE_SHAPE` cell centres."""
+    spectrum of ``space``, sampled on :data:`SAMPLE_SHAPE` cell centres. With ``lazy``,
+    ``vectors`` is a function that computes them (sampling is the slow part)."""
     j = parse_spin(j)
     if space in ("s3", "berger"):
-        return _peter_weyl(values, j, k)
-    if space == "s2xs1":
-        return _s2xs1(values, j, k, spin_structure or "pp")
-    return _t3(values, j, k, spin_structure or "ppp")
+        out = _peter_weyl(values, j, k)
+    elif space == "s2xs1":
+        out = _s2xs1(values, j, k, spin_structure or "pp")
+    else:
+        out = _t3(values, j, k, spin_structure or "ppp")
+    return out if lazy else (out[0], out[1](), *out[2:])
 
 
 def _peter_weyl(values: dict, j: Fraction, k: int):
@@ -64,8 +66,8 @@ def _peter_weyl(values: dict, j: Fraction, k: int):
     q = np.stack([np.cos(eta) * np.cos(x1), np.cos(eta) * np.sin(x1),
                   np.sin(eta) * np.cos(x2), np.sin(eta) * np.sin(x2)], -1)
     mass = R**3 * eps * np.sin(eta) * np.cos(eta) * cell
-    vec = peter_weyl_eigenfunctions(spec, q)
-    return spec.energies, vec, np.stack([eta, x1, x2], -1), mass
+    return (spec.energies, lambda: peter_weyl_eigenfunctions(spec, q),
+            np.stack([eta, x1, x2], -1), mass)
 
 
 def _shift(letter: str, j: Fraction) -> float:
@@ -96,18 +98,22 @@ def _s2xs1(values: dict, j: Fraction, k: int, spin_structure: str):
     (th, ph, z), cell = _centres([(0, math.pi), (0, 2 * math.pi), (0, L)],
                                  SAMPLE_SHAPE["s2xs1"])
     dim = int(2 * j) + 1
-    vec = np.zeros((len(th), dim, len(states)), dtype=complex)
-    cache: dict[float, np.ndarray] = {}
-    for c, (_, m, l, mu, kz) in enumerate(states):
-        if l not in cache:
-            rot = quaternion_from_rotvec(np.stack([0 * th, th, 0 * th], -1))  # e^{−iθJ_y}
-            cache[l] = su2_representation(Fraction(l).limit_denominator(2), rot)
-        d = cache[l][:, int(round(l - mu)), int(round(l - m))]
-        norm = math.sqrt((2 * l + 1) / (4 * math.pi * R**2 * L))
-        vec[:, int(round(jf - m)), c] = norm * d * np.exp(1j * (mu * ph + kz * z))
+
+    def vectors() -> np.ndarray:
+        vec = np.zeros((len(th), dim, len(states)), dtype=complex)
+        cache: dict[float, np.ndarray] = {}
+        for c, (_, m, l, mu, kz) in enumerate(states):
+            if l not in cache:
+                rot = quaternion_from_rotvec(np.stack([0 * th, th, 0 * th], -1))  # e^{−iθJ_y}
+                cache[l] = su2_representation(Fraction(l).limit_denominator(2), rot)
+            d = cache[l][:, int(round(l - mu)), int(round(l - m))]
+            norm = math.sqrt((2 * l + 1) / (4 * math.pi * R**2 * L))
+            vec[:, int(round(jf - m)), c] = norm * d * np.exp(1j * (mu * ph + kz * z))
+        return vec.reshape(-1, len(states))
+
     mass = R**2 * np.sin(th) * cell
     levels = np.array([s[0] for s in states])
-    return levels, vec.reshape(-1, len(states)), np.stack([th, ph, z], -1), mass
+    return levels, vectors, np.stack([th, ph, z], -1), mass
 
 
 def _t3(values: dict, j: Fraction, k: int, spin_structure: str):
@@ -131,8 +137,11 @@ def _t3(values: dict, j: Fraction, k: int, spin_structure: str):
     pts, cell = _centres([(0, Lz) for Lz in lengths], SAMPLE_SHAPE["t3"])
     X = np.stack(pts, -1)
     vol = float(np.prod(lengths))
-    vec = np.zeros((len(X), dim, len(states)), dtype=complex)
-    for c, (_, comp, kv) in enumerate(states):
-        vec[:, comp, c] = np.exp(1j * (X @ np.array(kv))) / math.sqrt(vol)
-    return (np.array([s[0] for s in states]), vec.reshape(-1, len(states)), X,
-            np.full(len(X), cell))
+
+    def vectors() -> np.ndarray:
+        vec = np.zeros((len(X), dim, len(states)), dtype=complex)
+        for c, (_, comp, kv) in enumerate(states):
+            vec[:, comp, c] = np.exp(1j * (X @ np.array(kv))) / math.sqrt(vol)
+        return vec.reshape(-1, len(states))
+
+    return np.array([s[0] for s in states]), vectors, X, np.full(len(X), cell)
