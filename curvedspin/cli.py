@@ -2,6 +2,7 @@
 
     curvedspin [eigs] ...     the k lowest levels (default command; see curvedspin.commands.eigs)
     curvedspin surfaces       the catalogue of surfaces
+    curvedspin spaces         the catalogue of 3D spaces (and surfaces)
 
 Bad input, and an output file the OS refuses, give one line on stderr and exit status 2,
 never a traceback; output targets are checked before the work starts, and files are written

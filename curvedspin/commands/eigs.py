@@ -149,6 +149,7 @@ def run_space(args: argparse.Namespace) -> int:
                           memory_report=None if args.quiet else _report)
         bar.update()
     if args.out is not None:
+        _check_output_size(res, args.quiet)
         res.save(args.out)
     if args.plot is not None:
         from curvedspin.plotting import plot_space_spectrum
@@ -160,6 +161,24 @@ def run_space(args: argparse.Namespace) -> int:
     else:
         print(format_table(res))
     return 0
+
+
+def _check_output_size(res, quiet: bool) -> None:
+    """The eigenvectors of a Bloch-reduced grid are expanded onto the whole grid for --out:
+    refuse, with the numbers, an array that would not fit in memory; name a large one."""
+    from curvedspin.classical.errors import MemoryLimitError
+    from curvedspin.quantum.memory import available_memory
+
+    rows, cols = res.eigenvectors.shape
+    need = 16 * rows * cols
+    limit = int(0.5 * available_memory())
+    if need > limit:
+        raise MemoryLimitError(f"--out would hold {rows:,} x {cols} complex eigenvector "
+                               f"entries ({need / 2**30:.1f} GiB), more than the "
+                               f"{limit / 2**30:.1f} GiB that fit: lower --resolution or --k",
+                               params=("resolution", "k"))
+    if not quiet and need > 2**30:
+        _report(f"--out: {need / 2**30:.1f} GiB of eigenvectors")
 
 
 def _report(line: str) -> None:
