@@ -1002,6 +1002,280 @@ ladder.
 """),
 ]
 
+# ------------------------------------------------------------------------------------- 07
+NB07 = [
+    ("md", r"""
+# 07 — Spin $j$ on the three-sphere and the Berger spheres
+
+In three dimensions the spin of a tangent rigid body is no longer a single charge: the
+wave function has $2j+1$ components in an orthonormal frame $E_a$, and the frame's
+Levi-Civita connection acts on them through the spin-$j$ generators $J_d$,
+
+$$D_a\psi = E_a\psi - \tfrac{i}{2}\,\Gamma_{abc}\,\Sigma^{bc}\psi, \qquad
+\Gamma_{abc} = g(\nabla_{E_a}E_b, E_c), \qquad \Sigma^{bc} = \varepsilon_{bcd}J_d,$$
+
+which is the paper's $\hat P_a = -iD_a$ with its $\gamma_{abc} = -\Gamma_{abc}$ and
+$\hat S^{bc} = \Sigma^{bc}/2$. curvedspin solves $\hat H = \frac{\hbar^2}{2m}\nabla^*\nabla$,
+$\nabla^*\nabla = -\sum_a D_aD_a$ on a unimodular group ($\hbar = m = 1$ below: $E = \lambda/2$
+for the eigenvalues $\lambda$ of $\nabla^*\nabla$).
+
+$S^3 = SU(2)$ has the left-invariant fields $X_a$ with $[X_a, X_b] = 2\varepsilon_{abc}X_c$.
+The Berger sphere of radius $R$ and squashing $\varepsilon$ is
+$g = R^2(\sigma_1^2 + \sigma_2^2 + \varepsilon^2\sigma_3^2)$, frame $E_a = c_aX_a$ with
+$c = (1, 1, 1/\varepsilon)/R$: the Hopf fibres are scaled by $\varepsilon$, and
+$\varepsilon = 1$ is the round sphere. By Peter–Weyl the matrix coefficients of the spin-$a$
+representations span the functions on $SU(2)$, so $\nabla^*\nabla$ splits into finite Hermitian
+blocks of size $(2a+1)(2j+1)$, each eigenvalue $(2a+1)$-fold: an exact spectral method (the
+`spectral` method of `curvedspin.solve_space`), as the azimuthal blocks are on surfaces of
+revolution. On the round sphere
+
+$$\lambda = \frac{2a(a+1) + 2b(b+1) - j(j+1)}{R^2}, \qquad b \in a\otimes j, \qquad
+\text{multiplicity } (2a+1)(2b+1),$$
+
+and on the Berger sphere, for $j = 0$,
+$\lambda = [4a(a+1) + 4(\varepsilon^{-2} - 1)m^2]/R^2$, $m = -a, \dots, a$, each $(2a+1)$-fold.
+This notebook checks the spectral method against both, checks $j = \tfrac12$ against the Dirac
+operator through the Lichnerowicz formula, and measures the second-order convergence of the
+finite-volume `grid` on a Berger sphere, where the spectral levels are the reference.
+"""),
+    ("code", header(local=("import curvedspin as cs",)) + '''
+K = 40                    # levels per spectrum
+'''),
+    ("md", r"""
+## The round $S^3$: $j = 0, \tfrac12, 1, \tfrac32$
+
+`cs.spectrum("s3", spin=j)` dispatches to `solve_space` (method `auto` is `spectral` on
+$S^3$); its multiplets are compared with `cs.s3_levels`. For $j = 0$ the levels are
+$l(l+2)/2$ with $l = 2a$ and multiplicity $(l+1)^2$; for $j = \tfrac12$ the pairs
+$(a, b) = (0, \tfrac12), (\tfrac12, 0)$ give the ground level $\lambda = \tfrac34$, four-fold.
+"""),
+    ("code", '''
+spins = ["0", "1/2", "1", "3/2"]
+s3 = {j: cs.spectrum("s3", spin=j, k=K) for j in spins}
+for j, res in s3.items():
+    exact = cs.s3_levels(j, K) / 2                       # E = λ/2
+    err = float(np.max(np.abs(res.energies - exact)))
+    got = [(m.energy, m.multiplicity) for m in res.multiplets][:-1]   # the top may be cut
+    want = [m.multiplicity for m in cs.group_multiplets(exact, 1e-9)][:-1]
+    print(f"j = {j:>3} ({res.method}, {res.info['components']} components): "
+          f"max |E - E_exact| = {err:.1e}")
+    print("    E (multiplicity): " + ", ".join(f"{e:.4f} ({n})" for e, n in got))
+    assert res.info["dimension"] == 3 and err < 1e-12
+    assert [n for _, n in got] == want[:len(got)]
+
+fig, ax = plt.subplots(figsize=(7, 4.5))
+for i, (j, res) in enumerate(s3.items()):
+    for m in res.multiplets[:-1]:
+        ax.hlines(m.energy, i - 0.3, i + 0.3, color=f"C{i}")
+        ax.annotate(str(m.multiplicity), (i + 0.32, m.energy), fontsize=7, va="center",
+                    color=f"C{i}")
+    exact = cs.s3_levels(j, K) / 2
+    ax.plot(np.full(len(exact), i), exact, "k.", ms=3)
+ax.set_xticks(range(len(spins)), [f"j = {j}" for j in spins])
+ax.set_ylabel("E")
+ax.set_title("unit S³: spectral multiplets (bars, with multiplicity) and s3_levels / 2 (dots)",
+             fontsize=10)
+save(fig, "07_s3_levels.png")
+'''),
+    ("md", r"""
+## Lichnerowicz for $j = \tfrac12$
+
+A spin-$\tfrac12$ field is a spinor, and the Dirac operator $\mathcal D = i\sigma^aD_a$ obeys
+$\mathcal D^2 = \nabla^*\nabla + \mathrm{scal}/4$. On the unit $S^3$ the Dirac eigenvalues are
+$\pm(k + \tfrac32)$, $k = 0, 1, \dots$, each sign $(k+1)(k+2)$-fold, and
+$\mathrm{scal} = 6$, so
+
+$$\lambda = \bigl(k + \tfrac32\bigr)^2 - \tfrac32, \qquad
+E = \tfrac12\bigl(k + \tfrac32\bigr)^2 - \tfrac34, \qquad \text{multiplicity } 2(k+1)(k+2):$$
+
+$E = 0.375\ (4),\ 2.375\ (12),\ 5.375\ (24),\ 9.375\ (40),\ 14.375\ (60),\ 20.375\ (84)$.
+`cs.peter_weyl_spectrum` gives the same blocks without sampling the eigenfunctions, so it
+reaches the 224 states of these six levels at no cost.
+"""),
+    ("code", '''
+k = np.arange(6)
+dirac = k + 1.5
+mult = 2 * (k + 1) * (k + 2)
+lich = dirac**2 / 2 - 0.75
+pw = cs.peter_weyl_spectrum("1/2", int(mult.sum()))
+levels = pw.multiplets()
+for kk, (E, n), e, m in zip(k, levels, lich, mult, strict=True):
+    print(f"k = {kk}: E = {E:.12f}   (k + 3/2)^2/2 - 3/4 = {e:.12f}   "
+          f"multiplicity {n:3d} (2(k+1)(k+2) = {m})")
+    assert abs(E - e) < 1e-12 and n == m
+'''),
+    ("md", r"""
+## Berger spheres
+
+For $j = 0$ the levels split with $m^2$, the fibre momentum: squashing the fibres
+($\varepsilon < 1$) raises the states with $m \ne 0$, stretching them lowers them. For
+$j = \tfrac12$ the Dirac spectrum of the Berger sphere is known in closed form (Hitchin 1974,
+Bär 1992; $R = 1$):
+
+$$\tfrac{\varepsilon}{2} + \tfrac{p}{\varepsilon}\ \ (2p\text{-fold}), \qquad
+\tfrac{\varepsilon}{2} \pm \sqrt{4pq + (p - q)^2/\varepsilon^2}\ \ ((p+q)\text{-fold}),
+\qquad p, q = 1, 2, \dots,$$
+
+and the Berger scalar curvature is $\mathrm{scal} = (8 - 2\varepsilon^2)/R^2$. So
+$\mathcal D^2 - \nabla^*\nabla$ must be the same constant $(8 - 2\varepsilon^2)/4$ for every
+level: $1.875$, $1.68$ and $0.875$ for $\varepsilon = 0.5, 0.8, 1.5$. (The library checks the
+same identity block by block with its own Dirac matrices; here only the closed formula and the
+levels of `cs.spectrum` enter.)
+"""),
+    ("code", '''
+def berger_dirac_squared(eps, count, top=40):
+    """The count lowest squares of the Dirac eigenvalues on the Berger sphere (R = 1), with
+    multiplicity (the closed formula above; p, q < top covers the lowest few hundred)."""
+    vals, mult = [], []
+    for p in range(1, top):
+        vals.append(eps / 2 + p / eps)
+        mult.append(2 * p)
+        for q in range(1, top):
+            r = np.sqrt(4 * p * q + (p - q) ** 2 / eps**2)
+            vals += [eps / 2 + r, eps / 2 - r]
+            mult += [p + q, p + q]
+    return np.sort(np.repeat(np.square(vals), mult))[:count]
+
+
+epsilons = (0.5, 0.8, 1.5)
+for eps in epsilons:
+    scalar = cs.spectrum("berger", params={"eps": eps}, spin=0, k=K)
+    err0 = np.max(np.abs(scalar.energies - cs.berger_scalar_levels(K, eps=eps) / 2))
+    spinor = cs.spectrum("berger", params={"eps": eps}, spin="1/2", k=K)
+    shift = berger_dirac_squared(eps, K) - 2 * spinor.energies     # D² − ∇*∇, level by level
+    scal = 8 - 2 * eps**2
+    dev = float(np.max(np.abs(shift - scal / 4)))
+    print(f"eps = {eps}: j = 0: max |E - E_exact| = {err0:.1e};  j = 1/2: D^2 - lambda = "
+          f"{np.mean(shift):.12f} = scal/4 = {scal / 4:.4f} (max deviation {dev:.1e})")
+    print("    j = 0:   " + ", ".join(f"{m.energy:.4f} ({m.multiplicity})"
+                                       for m in scalar.multiplets[:6]))
+    print("    j = 1/2: " + ", ".join(f"{m.energy:.4f} ({m.multiplicity})"
+                                       for m in spinor.multiplets[:6]))
+    assert err0 < 1e-12 and dev < 1e-11
+
+# the lowest levels against eps: lines from the closed formulas, dots from the Peter-Weyl blocks
+fine = np.linspace(0.4, 1.6, 121)
+dots = np.linspace(0.4, 1.6, 13)
+count = 24
+fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
+formulas = {"0": lambda e: cs.berger_scalar_levels(count, eps=e) / 2,
+            "1/2": lambda e: (berger_dirac_squared(e, count) - (8 - 2 * e**2) / 4) / 2}
+for ax, (j, formula) in zip(axes, formulas.items(), strict=True):
+    ax.plot(fine, np.array([formula(e) for e in fine]), "k-", lw=0.6)
+    ax.plot(dots, np.array([cs.peter_weyl_spectrum(j, count, eps=e).energies for e in dots]),
+            "C0o", ms=3)
+    for eps in epsilons:
+        ax.axvline(eps, color="0.8", lw=0.6)
+    ax.set_xlabel("ε")
+    ax.set_title(f"Berger sphere R = 1, j = {j}: {count} lowest states", fontsize=10)
+axes[0].set_ylabel("E   (lines: closed formulas; dots: Peter–Weyl blocks)")
+axes[0].set_ylim(0, 8)
+save(fig, "07_berger_levels.png")
+'''),
+    ("md", r"""
+## The grid: second order, block by block
+
+The `grid` method is a finite-volume discretisation on the Hopf chart
+$(\eta, \xi_1, \xi_2) \in [0, \pi/2] \times [0, 2\pi)^2$ of the Berger metric, with SU(2)
+parallel transports on the edges and corner cross terms for the off-diagonal
+$g_{\xi_1\xi_2} = R^2(\varepsilon^2 - 1)\cos^2\eta\sin^2\eta$ (a positivity certificate is
+computed for every grid: `info["positivity_margin"]` must exceed 1). Neither metric nor frame
+depends on $\xi_1$, $\xi_2$, so the discrete operator commutes with shifts along both: Bloch's
+theorem splits it exactly into one block per pair of wave numbers
+(`info["reduced_axes"]`), each a problem on the $\eta$ line, and only the blocks a proven
+lower bound cannot exclude are solved. The ladder below on $\varepsilon = 0.5$, $j = 1$ (whose
+levels have no closed formula: the spectral ones are the reference) compares the 30 lowest
+levels; $h \propto \mathrm{dof}^{-1/3}$.
+"""),
+    ("code", '''
+berger = {"eps": 0.5}
+ref = cs.spectrum("berger", params=berger, spin=1, method="spectral", k=30)
+ladder = (8, 16, 32, 64) if FAST else (8, 16, 32, 64, 128)
+rungs = {}
+for n in ladder:
+    res = cs.spectrum("berger", params=berger, spin=1, method="grid", resolution=n, k=30)
+    rungs[n] = res
+    err = np.abs(res.energies - ref.energies) / ref.energies
+    print(f"N = {n:2d}: cells {res.info['shape']}, {res.dof:>9,} unknowns, Bloch axes "
+          f"{res.info['reduced_axes']} ({res.info['blocks_solved']} of {res.info['blocks']} "
+          f"blocks solved), margin {res.info['positivity_margin']:.3f}, "
+          f"{res.timings['total_s']:.1f} s: max rel. error {err.max():.3e}")
+    assert res.info["positivity_margin"] > 1 and res.info["reduced_axes"] == [1, 2]
+dof = np.array([r.dof for r in rungs.values()], float)
+h = dof ** (-1 / 3)
+errors = np.array([np.abs(r.energies - ref.energies) / ref.energies for r in rungs.values()])
+worst = errors.max(axis=1)
+order = np.polyfit(np.log(h), np.log(worst), 1)[0]
+local = np.log(worst[:-1] / worst[1:]) / np.log(h[:-1] / h[1:])
+print(f"fitted order {order:.3f}; between rungs {np.round(local, 3).tolist()}")
+assert 1.8 < order < 2.2 and 1.9 < local[-1] < 2.1
+
+fig, ax = plt.subplots(figsize=(6, 4.5))
+ax.loglog(h, errors, color="0.75", lw=0.6)
+ax.loglog(h, worst, "o-", color="C3", label=f"max over 30 levels: slope {order:.2f}")
+ax.loglog(h, worst[-1] * (h / h[-1]) ** 2, "k--", lw=0.8, label="h²")
+ax.set_xlabel("h = dof^(-1/3)")
+ax.tick_params(axis="x", which="minor", labelbottom=False)
+ax.set_ylabel("|E_grid − E_spectral| / E_spectral")
+ax.set_title("Berger ε = 0.5, j = 1: grid against the spectral levels (grey: each level)",
+             fontsize=9)
+ax.legend()
+save(fig, "07_grid_convergence.png")
+'''),
+    ("md", r"""
+## Richardson extrapolation
+
+The error has an expansion in even powers of $h$, but a degenerate level is split by the
+grid and its members have no smooth expansion; the *mean* of a multiplet does. Grouping the
+30 levels by the spectral multiplets (the top one may be cut and is left out) and removing
+$h^2$ and then $h^4$ from the three finest rungs, as `curvedspin eigs --extrapolate 3` does,
+takes the largest error from the raw $4.7\times10^{-4}$ to $7.8\times10^{-8}$ over the rungs
+16, 32, 64 (fast mode), and from $1.2\times10^{-4}$ to $1.2\times10^{-9}$ over 32, 64, 128.
+"""),
+    ("code", '''
+mult = [m.multiplicity for m in ref.multiplets][:-1]
+bounds = np.cumsum([0, *mult])
+
+
+def means(E):
+    return np.array([E[a:b].mean() for a, b in zip(bounds[:-1], bounds[1:], strict=True)])
+
+
+use = ladder[-3:]
+for n in use:                    # sorted-position matching needs separated clusters
+    E = rungs[n].energies
+    for a, b, c in zip(bounds[:-2], bounds[1:-1], bounds[2:], strict=True):
+        assert E[b] - E[b - 1] > max(E[b - 1] - E[a], E[c - 1] - E[b])
+tableau = [np.array([means(rungs[n].energies) for n in use])]
+x = (np.array([r.dof for r in (rungs[n] for n in use)], float) ** (-1 / 3)) ** 2
+for c in range(1, len(use)):
+    prev = tableau[-1]
+    tableau.append(prev[1:] + (prev[1:] - prev[:-1]) / ((x[:-c] / x[c:])[:, None] - 1))
+exact = means(ref.energies)
+rel = [np.abs(col[-1] - exact) / exact for col in tableau]
+print(f"rungs {list(use)}; multiplets {mult}")
+print(" mult       E_spectral      raw (finest)    once (h^4)      twice (h^6)")
+for i, m in enumerate(mult):
+    print(f"  {m:2d}   {exact[i]:.10f}     {rel[0][i]:.2e}        {rel[1][i]:.2e}"
+          f"        {rel[2][i]:.2e}")
+print(f"max relative error: raw {rel[0].max():.2e}, once {rel[1].max():.2e}, "
+      f"twice {rel[2].max():.2e}")
+assert rel[2].max() < (3e-7 if FAST else 1e-8) and rel[2].max() < 1e-3 * rel[0].max()
+'''),
+    ("md", r"""
+What to see: on $S^3$ and the Berger spheres the spectral method reproduces the exact levels
+to rounding, with the multiplicities $(2a+1)(2b+1)$ (for $j = \tfrac12$ on the unit sphere:
+$2(k+1)(k+2)$, the Dirac multiplicities of both signs); for $j = \tfrac12$ on every Berger
+sphere $\mathcal D^2 - \nabla^*\nabla$ is the constant $\mathrm{scal}/4 = (8 - 2\varepsilon^2)/4$ to
+$10^{-14}$, a test of the connection's sign (with $\gamma$ in place of $-\gamma$ the levels
+would look plausible and be wrong: $0.75, 2.75, \dots$ instead of $0.75, 4.75, \dots$ on the
+round sphere). The grid converges at order 2 (1.88, 1.97, 1.99, 2.00 between the rungs 8 to
+128); thanks to the Bloch blocks a rung of 3.1 million unknowns ($N = 64$) takes about 2 s and
+one of 25 million ($N = 128$) about 10 s, and two Richardson steps bring the 28 levels of the
+complete multiplets to $10^{-7}$ (16, 32, 64) or $10^{-9}$ (32, 64, 128).
+"""),
+]
+
 NOTEBOOKS = {
     "01_sphere_spectrum": NB01,
     "02_spheroids_and_torus": NB02,
@@ -1009,6 +1283,7 @@ NOTEBOOKS = {
     "04_packet_on_the_sphere": NB04,
     "05_torus_drift": NB05,
     "06_semiclassical_limit": NB06,
+    "07_three_sphere": NB07,
 }
 
 

@@ -42,11 +42,13 @@ from .solve import SpectrumResult
 from .spin import parse_spin
 
 __all__ = ["solve_space", "SPACE_METHODS", "DEFAULT_RESOLUTION_3D", "grid3d_shape",
+           "default_resolution_3d",
            "estimate_grid3d_memory"]
 
 SPACE_METHODS = ("spectral", "grid")
 SPECTRAL_SPACES = ("s3", "berger", "s2xs1", "t3")
-DEFAULT_RESOLUTION_3D = 48
+DEFAULT_RESOLUTION_3D = 48           # Bloch-reduced grids
+DEFAULT_RESOLUTION_SPARSE = 16       # grids solved as one sparse problem
 # multiplet tolerance: above the O(h²) splitting the grid leaves in a degenerate level at the
 # default resolution (≲ 2e-3 relative, measured), rounding level for the exact spectra
 GROUP_RTOL_3D = {"grid": 3e-3, "spectral": 1e-9}
@@ -102,7 +104,9 @@ def solve_space(space: str = "s3", *, params: Mapping[str, str | float] | None =
         ``spectral`` (exact; s3, berger, s2xs1, t3), ``grid``, or ``auto`` (spectral where
         it exists, else grid).
     resolution
-        grid: cells across the first coordinate (default 32).
+        grid: cells across the first coordinate; default 48 where Bloch blocks solve the
+        grid (S³, Berger, S² × S¹, T³), 16 where it is one sparse problem (a 3D direct
+        factorisation grows as n^{4/3}: 16 is ~10 s, 48 would need ~30 GiB).
     spin_structure
         One letter p/a per periodic coordinate loop (see
         :func:`curvedspin.classical.spaces.space_spin_structures`); default all 'p'.
@@ -143,8 +147,8 @@ def solve_space(space: str = "s3", *, params: Mapping[str, str | float] | None =
         res = _solve_spectral(space, values, j, k, spin_structure, scale)
     else:
         manifold = _space(space, tuple(sorted(values.items())))
-        res = _solve_grid(manifold, j, k, resolution or DEFAULT_RESOLUTION_3D,
-                          spin_structure, scale, solver, threads, memory_report)
+        res = _solve_grid(manifold, j, k, resolution, spin_structure, scale, solver,
+                          threads, memory_report)
         from curvedspin.classical.spaces import SPACES
 
         res.xyz = _points(space, values, res.info["sample_coords"])
@@ -209,7 +213,7 @@ def _solve_spectral(space: str, values: dict, j: Fraction, k: int,
               "frame": "left-invariant" if space in ("s3", "berger") else "chart"})
 
 
-def _solve_grid(manifold, j: Fraction, k: int, n: int, spin_structure: str | None,
+def _solve_grid(manifold, j: Fraction, k: int, n: int | None, spin_structure: str | None,
                 scale: float, solver: str, threads: int | None,
                 memory_report: Callable[[str], None] | None) -> SpectrumResult:
     from .discretisations.grid3d import chart_axes
@@ -221,10 +225,14 @@ def _solve_grid(manifold, j: Fraction, k: int, n: int, spin_structure: str | Non
     )
 
     t0 = time.perf_counter()
+    reduced = _probe_invariance(manifold, spin_structure)
+    if n is None:
+        n = DEFAULT_RESOLUTION_3D if reduced else DEFAULT_RESOLUTION_SPARSE
     shape = grid3d_shape(manifold, n)
     axes = chart_axes(manifold, shape, spin_structure)
     dim = int(2 * j) + 1
-    reduced = invariant_axes(manifold, axes)
+    if reduced:
+        reduced = invariant_axes(manifold, axes)
     info: dict = {"dimension": 3, "components": dim, "shape": shape,
                   "spin_structure": spin_structure, "reduced_axes": list(reduced),
                   "lifts": [ax.sign for ax in axes if ax.periodic]}
@@ -275,6 +283,25 @@ def _solve_grid(manifold, j: Fraction, k: int, n: int, spin_structure: str | Non
         surface="", params={}, spin=j, method="grid", resolution=n, dof=nodes * dim,
         eigenvalues=E, eigenvectors=vectors, xyz=coords, areas=mass,
         multiplets=[], timings={"assemble_s": t1 - t0, "solve_s": t2 - t1}, info=info)
+
+
+def _probe_invariance(manifold, spin_structure: str | None = None) -> tuple[int, ...]:
+    """The translation-invariant axes, found on a coarse grid (6 cells across)."""
+    from .discretisations.grid3d import chart_axes
+    from .discretisations.grid3d_bloch import invariant_axes
+
+    return invariant_axes(manifold, chart_axes(manifold, grid3d_shape(manifold, 6),
+                                               spin_structure))
+
+
+def default_resolution_3d(space: str, params: Mapping[str, str | float] | None = None) -> int:
+    """The grid's default resolution on a catalogue space: 48 where Bloch blocks solve it,
+    16 where it is one sparse problem."""
+    from curvedspin.classical.spaces import resolve_space_params
+
+    values = resolve_space_params(space, params)
+    reduced = _probe_invariance(_space(space, tuple(sorted(values.items()))))
+    return DEFAULT_RESOLUTION_3D if reduced else DEFAULT_RESOLUTION_SPARSE
 
 
 def _all_centres(axes) -> np.ndarray:

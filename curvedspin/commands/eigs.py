@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         from curvedspin.classical.surfaces import SURFACES
 
         if args.surface != "sphere" or args.mesh is not None:
-            raise UsageError("give one of --space, --surface or --mesh")
+            raise UsageError("give only one of --space, --surface or --mesh")
         if args.space not in SURFACES:
             return run_space(args)
         args.surface = args.space

@@ -39,11 +39,12 @@ def run_extrapolation(args: argparse.Namespace, spin_defaulted: bool = False) ->
     from curvedspin.classical.spaces import SPACES
 
     if args.surface in SPACES:          # a 3D space: its grid, h ∝ 1/resolution
-        from curvedspin.quantum.solve3d import DEFAULT_RESOLUTION_3D
+        from curvedspin.quantum.solve3d import default_resolution_3d
 
         if method != "grid":
             raise UsageError("--extrapolate on a 3D space needs --method grid")
-        finest = DEFAULT_RESOLUTION_3D if args.resolution is None else args.resolution
+        finest = (default_resolution_3d(args.surface, dict(args.param))
+                  if args.resolution is None else args.resolution)
         levels = ladder("grid", finest, args.extrapolate, icosphere=False)
     else:
         manifold = make_surface(args.surface, dict(args.param))

@@ -13,6 +13,8 @@ from collections.abc import Mapping
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("spaces", help="list the catalogue of spaces (3D) and surfaces (2D)")
+    p.add_argument("--quiet", action="store_true", help="accepted for uniformity (the "
+                   "listing prints nothing else)")
     p.set_defaults(func=run)
 
 

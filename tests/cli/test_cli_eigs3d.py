@@ -80,7 +80,7 @@ def test_out_and_plot_3d(tmp_path, capsys):
     (["--space", "s3", "--spin-structure", "ppp"], "spin structure"),
     (["--space", "s3", "--method", "mesh"], "spectral or grid"),
     (["--space", "conformal", "--method", "spectral"], "no spectral"),
-    (["--space", "s3", "--surface", "torus"], "one of --space, --surface or --mesh"),
+    (["--space", "s3", "--surface", "torus"], "only one of --space, --surface or --mesh"),
     (["--space", "cube"], "unknown space"),
     (["--method", "spectral"], "for 3D spaces"),
     (["--space", "s3", "--method", "grid", "--resolution", "2"], "resolution"),

@@ -32,6 +32,7 @@ FIGURES = {
     "05_torus_drift": ["05_torus_drift.png", "05_torus_packet.png"],
     "06_semiclassical_limit": ["06_distance_vs_hbar.png", "06_ebk_sphere.png",
                                "06_bohr_sommerfeld_spheroid.png"],
+    "07_three_sphere": ["07_s3_levels.png", "07_berger_levels.png", "07_grid_convergence.png"],
 }
 # the wave-packet notebooks: 20-45 s each in fast mode on the loaded 2-core machine (the
 # azimuthal eigenbasis of a k = 20-80 packet, hundreds of blocks); CI runs them all the same
