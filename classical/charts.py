@@ -68,10 +68,18 @@ class Chart:
     sphere_map: np.ndarray | None = None
 
     def embed(self, u: np.ndarray) -> np.ndarray:
+        """X in space; for K points (K, n) in, (K, 3) out."""
+        u = np.asarray(u, dtype=float)
+        if u.ndim == 2:
+            return self.manifold.embed(*u.T) @ self.rotation.T
         return self.rotation @ self.manifold.embed(*u)
 
     def frame_vectors(self, u: np.ndarray) -> np.ndarray:
-        """E_a in space, shape (3, n)."""
+        """E_a in space, shape (3, n); for K points (K, n) in, (K, 3, n) out."""
+        u = np.asarray(u, dtype=float)
+        if u.ndim == 2:
+            return np.einsum("ij,kja->kia", self.rotation,
+                             self.manifold.frame_vectors_at(*u.T))
         return self.rotation @ self.manifold.frame_vectors_at(*u)
 
     def quality(self, u: np.ndarray) -> float:
@@ -123,6 +131,12 @@ class Atlas:
 
     def __init__(self, manifold: Manifold) -> None:
         self.manifold = manifold
+        from .atlas3d import charts_for
+
+        three = charts_for(manifold)
+        if three is not None:          # a 3D catalogue space with axes: its two charts
+            self._A, self._charts, self.singular_boundary = None, three, []
+            return
         A = sphere_map(manifold)
         self._A = A
         self._charts: list[Chart | None] = [Chart(manifold, sphere_map=A)]
@@ -200,9 +214,11 @@ def atlas(manifold: Manifold) -> Atlas:
 def _transfer(z: np.ndarray, form: str, mass: float, src: Chart, dst: Chart) -> np.ndarray:
     """The state z of chart ``src`` expressed in chart ``dst`` (same point, velocity, spin).
 
-    The velocity and spin go through space: v' = R v, Σ' = R Σ Rᵀ with R = E'ᵀE the rotation
+    The velocity and spin go through space: v' = R v, Σ' = R Σ Rᵀ with E'R = E, the rotation
     between the two frames (a reflection if the charts' orientations differ; in 2D that flips
-    Σ_12 together with J, leaving the motion unchanged).
+    Σ_12 together with J, leaving the motion unchanged). R is found by least squares, E'⁺E:
+    that is E'ᵀE for frames orthonormal in space and exact as well for the Berger sphere's
+    frames, orthonormal for its metric and not R⁴'s (both span one tangent space).
     """
     sys_src, sys_dst = system_for(src.manifold, form), system_for(dst.manifold, form)
     n = src.manifold.dim
@@ -211,5 +227,5 @@ def _transfer(z: np.ndarray, form: str, mass: float, src: Chart, dst: Chart) -> 
     sig = physical_spin(z[2 * n:], n)
     X = src.embed(u)
     u2 = dst.coords_of(X)
-    R = dst.frame_vectors(u2).T @ src.frame_vectors(u)
+    R = np.linalg.lstsq(dst.frame_vectors(u2), src.frame_vectors(u), rcond=None)[0]
     return sys_dst.state(u2, R @ v, R @ sig @ R.T, mass)

@@ -293,10 +293,12 @@ def _assemble(manifold: Manifold, times: np.ndarray, res: dict, form: str, metho
     Z = np.array([z for _, z in states])
     coords, vel = np.empty((N, n)), np.empty((N, n))
     spin, energy = np.empty((N, n, n)), np.empty(N)
-    embedded = manifold.embedding is not None
-    xyz = np.empty((N, 3)) if embedded else None
-    vxyz = np.empty((N, 3)) if embedded else None
     c0 = at.chart(0)
+    # positions in space: the embedding of a surface, or the R⁴ of a 3D atlas (S³, S² × S¹)
+    embedded = manifold.embedding is not None or len(at) > 1
+    ambient = len(c0.embed(Z[0, :n])) if embedded else 3
+    xyz = np.empty((N, ambient)) if embedded else None
+    vxyz = np.empty((N, ambient)) if embedded else None
     for ci in np.unique(charts):
         idx = np.flatnonzero(charts == ci)
         ch = at.chart(int(ci))
@@ -307,15 +309,15 @@ def _assemble(manifold: Manifold, times: np.ndarray, res: dict, form: str, metho
         sig = physical_spin(Zc[:, 2 * n:], n)
         energy[idx] = sysm.energy(Zc.T, mass)
         if embedded:
-            E = np.einsum("ij,kja->kia", ch.rotation, ch.manifold.frame_vectors_at(*U.T))
-            X = np.einsum("ij,kj->ki", ch.rotation, ch.manifold.embed(*U.T))
+            E = ch.frame_vectors(U)
+            X = ch.embed(U)
             xyz[idx], vxyz[idx] = X, np.einsum("kia,ka->ki", E, v)
         if ci == 0:
             coords[idx], vel[idx], spin[idx] = U, v, sig
             continue
         U0 = np.array([c0.coords_of(x) for x in X])
-        E0 = np.asarray(c0.manifold.frame_vectors_at(*U0.T))
-        R = np.einsum("kia,kib->kab", E0, E)
+        E0 = np.asarray(c0.frame_vectors(U0))
+        R = np.einsum("kai,kib->kab", np.linalg.pinv(E0), E)
         coords[idx] = U0
         vel[idx] = np.einsum("kab,kb->ka", R, v)
         spin[idx] = np.einsum("kab,kbc,kdc->kad", R, sig, R)
@@ -389,8 +391,10 @@ def measure_period(traj: Trajectory, tol: float = 1e-7, max_refinements: int = 1
     size = max(float(np.max(np.ptp(traj.xyz, axis=0))), 1e-300)
     speed = float(np.linalg.norm(V0))
     g = (traj.xyz - X0) @ V0
+    # a return exactly on a sample (a period that divides t_end) may round to g = −1e-16
+    slack = 8 * np.finfo(float).eps * size * speed
     refined = 0
-    for k in np.flatnonzero((g[:-1] < 0) & (g[1:] >= 0)):
+    for k in np.flatnonzero((g[:-1] < 0) & (g[1:] >= -slack)):
         t0, t1 = float(traj.t[k]), float(traj.t[k + 1])
         dt = t1 - t0
         Xa, Xb = traj.xyz[k], traj.xyz[k + 1]
@@ -406,8 +410,11 @@ def measure_period(traj: Trajectory, tol: float = 1e-7, max_refinements: int = 1
         if refined == max_refinements:
             break
         refined += 1
-        t_star = brentq(lambda t: float((traj.space_state(t)[0] - X0) @ V0), t0, t1,
-                        xtol=1e-15, rtol=4 * np.finfo(float).eps)
+        def f(t: float) -> float:
+            return float((traj.space_state(t)[0] - X0) @ V0)
+
+        t_star = t1 if f(t1) < 0 else brentq(f, t0, t1, xtol=1e-15,
+                                             rtol=4 * np.finfo(float).eps)
         X, V = traj.space_state(t_star)
         if np.linalg.norm(X - X0) <= tol * size and np.linalg.norm(V - V0) <= tol * speed:
             return float(t_star)
