@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_spectrum", "plot_space_spectrum", "mode_density", "face_values"]
+__all__ = ["plot_spectrum", "plot_space_spectrum", "plot_space_trajectory", "mode_density",
+           "face_values"]
 
 
 def _pyplot():
@@ -100,6 +101,58 @@ def plot_space_spectrum(result, path: str | Path) -> None:
     ax2.set_ylabel(names[0])
     ax2.set_title(f"mode {mode}, E = {result.eigenvalues[mode]:.6g}, "
                   f"{names[2]} = {coords[0, 0, shape[2] // 2, 2]:.3g}")
+    fig.tight_layout()
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    fig.savefig(path, format=fmt, dpi=110)
+    plt.close(fig)
+
+
+def plot_space_trajectory(traj, path: str | Path) -> None:
+    """A 3D trajectory: S³ and the Berger spheres in the stereographic projection from
+    (−R, 0, 0, 0) ∈ R⁴ to R³, Y = R X_{1..3}/(R + X_0); S² × S¹ as the sphere's point scaled
+    by e^{z/L} (nested spheres, one turn of the circle from 1 to e); the box spaces in their
+    coordinates. The spin vector is drawn along the orbit (frame components pushed into the
+    picture by the chart's frame and the projection's differential)."""
+    from curvedspin.classical.charts import atlas
+    from curvedspin.classical.killing import spin_vector
+
+    plt = _pyplot()
+    M = traj.manifold
+    name = M.name
+    at = atlas(M)
+    c0 = at.chart(0)
+
+    def project(X: np.ndarray) -> np.ndarray:
+        if name in ("s3", "berger"):
+            R = float(np.linalg.norm(X[0]))
+            return R * X[:, 1:] / (R + X[:, :1])
+        if name == "s2xs1":
+            L = float(M.params.get("length", 2 * np.pi))
+            return X[:, :3] * np.exp(X[:, 3:] / L)
+        return X
+
+    s = spin_vector(traj.spin)
+    if traj.xyz is not None and len(at) > 1:
+        X = np.asarray(traj.xyz)
+        E = np.asarray(c0.frame_vectors(traj.coords))
+        T = np.einsum("kia,ka->ki", E, s)
+        h = 1e-6
+        P, dP = project(X), (project(X + h * T) - project(X - h * T)) / (2 * h)
+    else:
+        P, dP = np.asarray(traj.coords), s
+    fig = plt.figure(figsize=(6.4, 6.0))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(P[:, 0], P[:, 1], P[:, 2], lw=1.2, label="orbit")
+    step = max(1, len(P) // 24)
+    # arrows of one length (the projection stretches lengths by orders of magnitude)
+    unit = dP / np.maximum(np.linalg.norm(dP, axis=1, keepdims=True), 1e-300)
+    scale = 0.06 * float(np.max(np.ptp(P, axis=0)))
+    ax.quiver(P[::step, 0], P[::step, 1], P[::step, 2], *(scale * unit[::step].T),
+              color="C3", label="spin direction")
+    ax.scatter(*P[0], color="k", s=20, label="start")
+    ax.set_box_aspect(np.ptp(P, axis=0) + 1e-12)
+    ax.set_title(f"{name}: t = 0 … {traj.t[-1]:g}")
+    ax.legend(loc="upper left")
     fig.tight_layout()
     fmt = Path(path).suffix.lstrip(".") or "png"
     fig.savefig(path, format=fmt, dpi=110)

@@ -9,6 +9,12 @@ The motion is that of :mod:`curvedspin.classical.trajectory` (Hamilton's equatio
 (17), or the Papapetrou form m Dv/dt = −sKJv); --at is the start in the surface's coordinates
 (catalogue order), --heading the angle in radians from e_1 toward e_2, --speed |v|, and the
 output holds --samples equally spaced times from 0 to --t-end inclusive.
+
+    curvedspin classical --space NAME [--param ...] --at X1 X2 X3 --velocity V1 V2 V3
+                         [--spin-vector S1 S2 S3] --t-end T [...]
+
+on a 3D space (:mod:`curvedspin.commands.classical3d`): velocity and spin vector in the
+orthonormal frame at the start, the invariants (energy, Casimir, Killing charges) reported.
 """
 
 from __future__ import annotations
@@ -47,14 +53,25 @@ def _samples(text: str) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("classical", help="a classical trajectory (Hamilton or Papapetrou form)")
     add_surface_arguments(p)
-    p.add_argument("--spin", type=real_number, required=True,
-                   help="spin s (any real number; m Dv/dt = -s K J v)")
-    p.add_argument("--at", nargs=2, type=real_number, required=True, metavar=("U", "V"),
-                   help="start point in the surface's coordinates (catalogue order)")
-    p.add_argument("--heading", type=real_number, required=True,
-                   help="direction: radians from e_1 toward e_2 (use --heading=-pi/2 for "
-                   "negative formulas)")
-    p.add_argument("--speed", type=positive_float, required=True, help="|v| (> 0)")
+    p.add_argument("--space", default=None, help="a 3D space (curvedspin spaces) instead of "
+                   "--surface: then --velocity and --spin-vector replace --heading, --speed "
+                   "and --spin")
+    p.add_argument("--spin", type=real_number, default=None,
+                   help="surface: spin s (any real number; m Dv/dt = -s K J v); required")
+    p.add_argument("--at", nargs="+", type=real_number, required=True, metavar="U",
+                   help="start point in the coordinates (catalogue order): two on a "
+                   "surface, three on a space")
+    p.add_argument("--heading", type=real_number, default=None,
+                   help="surface: direction, radians from e_1 toward e_2 (use "
+                   "--heading=-pi/2 for negative formulas); required")
+    p.add_argument("--speed", type=positive_float, default=None,
+                   help="surface: |v| (> 0); required")
+    p.add_argument("--velocity", nargs=3, type=real_number, default=None,
+                   metavar=("V1", "V2", "V3"), help="space: the frame components of the "
+                   "velocity at the start (not all zero)")
+    p.add_argument("--spin-vector", nargs=3, type=real_number, default=None,
+                   metavar=("S1", "S2", "S3"), help="space: the spin vector s in the frame at "
+                   "the start, Sigma_ab = eps_abc s_c (default 0: a geodesic)")
     p.add_argument("--t-end", type=positive_float, required=True, help="final time (> 0)")
     p.add_argument("--samples", type=_samples, default=1001,
                    help="equally spaced output times from 0 to t-end inclusive (default 1001)")
@@ -94,6 +111,20 @@ def run(args: argparse.Namespace) -> int:
 
     check_output(args.out, (".npz",), "--out")
     check_output(args.plot, PLOT_FORMATS, "--plot")
+    if args.space is not None:
+        from .classical3d import run_space
+
+        return run_space(args)
+    for flag, value in (("--spin", args.spin), ("--heading", args.heading),
+                        ("--speed", args.speed)):
+        if value is None:
+            raise UsageError(f"the following arguments are required: {flag} (or give "
+                             "--space for a 3D space)")
+    if args.velocity is not None or args.spin_vector is not None:
+        raise UsageError("--velocity and --spin-vector are for a 3D --space; a surface "
+                         "takes --heading, --speed and --spin")
+    if len(args.at) != 2:
+        raise UsageError(f"--at: a surface point has two coordinates, got {len(args.at)}")
     params = dict(args.param)
     if len(params) != len(args.param):
         raise UsageError("--param: a parameter is given twice")
