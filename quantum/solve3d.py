@@ -210,7 +210,7 @@ def _solve_spectral(space: str, values: dict, j: Fraction, k: int,
         info={"dimension": 3, "spin_structure": spin_structure, "components": int(2 * j) + 1,
               "sample_shape": SAMPLE_SHAPE[space], "sample_coords": coords,
               "coordinates": SPACES[space].coords,
-              "frame": "left-invariant" if space in ("s3", "berger") else "chart"})
+              "frame": "chart"})
 
 
 def _solve_grid(manifold, j: Fraction, k: int, n: int | None, spin_structure: str | None,

@@ -3,9 +3,14 @@
 Every one is a matrix element of an SU(2) representation, evaluated by
 :func:`curvedspin.quantum.spin.su2_representation`:
 
-* S³ and Berger spheres — Peter–Weyl, ψ_σ(q) = √((2a+1)/Vol) Σ_v D^a(q)_{uv} c_{vσ}, at the
-  quaternions q = cos η e^{iξ₁} + sin η e^{iξ₂} j of the Hopf chart's nodes, components in
-  the left-invariant frame (:func:`~curvedspin.quantum.peter_weyl.peter_weyl_eigenfunctions`).
+* S³ and Berger spheres — Peter–Weyl, ψ_σ(q) = √((2a+1)/Vol) Σ_v D^a(q)_{uv} c_{vσ}
+  (:func:`~curvedspin.quantum.peter_weyl.peter_weyl_eigenfunctions`) on the left-invariant
+  Berger metric, carried to the Hopf chart's (right-invariant) one by the isometry
+  q = r p̄ r̄ and rotated into the chart frame
+  (:func:`curvedspin.quantum.packets3d.peter_weyl_on_grid`): components in the same frame
+  as the grid method's, and eigenvectors of the grid's H to O(h²). (Evaluating at the Hopf
+  point p itself, as a first version did, gives the right levels only on the round S³ and
+  with the frame's handedness reversed.)
 * S² × S¹ — the component of weight J₃ = m (basis index j − m) in the chart frame
   (e_θ, e_φ, e_z) is a surface field of spin weight s = −m, and
   ψ = e^{iμφ} d^l_{μ,m}(θ) e^{ik z} (μ ∈ m + ℤ, |μ| ≤ l, l − |m| ∈ ℕ) solves
@@ -56,7 +61,7 @@ def spectral_eigenpairs(space: str, values: dict, j: Fraction, k: int,
 
 
 def _peter_weyl(values: dict, j: Fraction, k: int):
-    from .peter_weyl import peter_weyl_eigenfunctions, peter_weyl_spectrum
+    from .peter_weyl import peter_weyl_spectrum
 
     R = float(values["radius"])
     eps = float(values.get("eps", 1.0))
@@ -66,8 +71,21 @@ def _peter_weyl(values: dict, j: Fraction, k: int):
     q = np.stack([np.cos(eta) * np.cos(x1), np.cos(eta) * np.sin(x1),
                   np.sin(eta) * np.cos(x2), np.sin(eta) * np.sin(x2)], -1)
     mass = R**3 * eps * np.sin(eta) * np.cos(eta) * cell
-    return (spec.energies, lambda: peter_weyl_eigenfunctions(spec, q),
-            np.stack([eta, x1, x2], -1), mass)
+    del q
+
+    def vectors() -> np.ndarray:
+        from .discretisations.grid3d import chart_axes
+        from .discretisations.grid3d_bloch import grid3d_bundle
+        from .packets3d import peter_weyl_on_grid
+        from .solve3d import _space
+
+        space = "s3" if eps == 1.0 and "eps" not in values else "berger"
+        items = tuple(sorted(values.items()))
+        manifold = _space(space, items)
+        bundle = grid3d_bundle(manifold, chart_axes(manifold, SAMPLE_SHAPE["s3"]))
+        return peter_weyl_on_grid(spec, bundle, manifold)
+
+    return spec.energies, vectors, np.stack([eta, x1, x2], -1), mass
 
 
 def _shift(letter: str, j: Fraction) -> float:

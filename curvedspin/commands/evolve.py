@@ -10,6 +10,19 @@
 With --mesh FILE (a triangle mesh: OBJ, OFF, PLY, STL) the centre is a point --at X Y Z in
 R³, projected onto the mesh, and the heading is measured from the tangent projection of −ẑ
 (e_θ on a sphere about the origin, so headings agree with --surface sphere).
+
+A three-dimensional space (``curvedspin spaces``):
+
+    curvedspin evolve --space NAME [--param KEY=VALUE ...] --spin J --at U1 U2 U3
+                      --wavevector K1 K2 K3 [--spin-direction N1 N2 N3] --width W --t-end T
+                      [--samples N] [--method auto|spectral|grid] [--resolution N]
+                      [--propagator auto|bloch|cn|chebyshev|krylov] [--dt DT]
+                      [--spin-structure ...] [--hbar H] [--mass M] [--json]
+                      [--out FILE.npz] [--plot FILE.png] [--quiet]
+
+evolves the spin-coherent Gaussian packet of :mod:`curvedspin.quantum.packets3d` with
+:func:`curvedspin.quantum.evolution3d.evolve_space_packet` (k and n̂ in the orthonormal chart
+frame at the centre; spectral on S³ and the Berger spheres, the 3D grid elsewhere).
 """
 
 from __future__ import annotations
@@ -38,23 +51,33 @@ from .common import (
 )
 
 DEFAULT_SPIN = "0"   # eigs's is 1: a defaulted spin is named on stderr
-
+SPACE_ONLY_PROPAGATORS = ("auto", "bloch")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evolve", help="evolve a Gaussian wave packet in time")
     add_surface_arguments(p)
+    p.add_argument("--space", default=None, help="a 3D space (s3, berger, s2xs1, t3, "
+                   "conformal, metric; then --at U1 U2 U3, --wavevector, --spin-direction) "
+                   "or a surface; see `curvedspin spaces`")
     p.add_argument("--mesh", type=Path, help="a triangle mesh file instead of --surface "
                    "(then --at X Y Z)")
     p.add_argument("--spin", default=None, help="spin weight s (default 0)")
     p.add_argument("--at", nargs="+", type=real_number, required=True, metavar="U",
-                   help="packet centre: U V in the surface's coordinates, or X Y Z (a point "
-                   "projected onto the mesh) with --mesh")
+                   help="packet centre: U V in the surface's coordinates, X Y Z (a point "
+                   "projected onto the mesh) with --mesh, U1 U2 U3 (chart coordinates) with "
+                   "--space")
     p.add_argument("--heading", type=real_number, default=0.0,
                    help="direction of motion: radians from e_1 toward e_2 (default 0; "
                    "with --mesh from the tangent projection of −z)")
     p.add_argument("--wavenumber", type=real_number, default=0.0,
                    help="k: the packet's kinetic momentum is ħk (default 0)")
+    p.add_argument("--wavevector", nargs="+", type=real_number, default=None,
+                   metavar="K", help="3D space: K1 K2 K3, the wave vector in the orthonormal "
+                   "chart frame at the centre (the packet moves along it at ħk/m)")
+    p.add_argument("--spin-direction", nargs="+", type=real_number, default=None,
+                   metavar="N", help="3D space: N1 N2 N3, the coherent spin state's axis in "
+                   "that frame (normalised; default 0 0 1)")
     p.add_argument("--width", type=real_number, required=True,
                    help="Δ (geodesic distance): |ψ|² ∝ exp(−d²/(2Δ²))")
     p.add_argument("--t-end", type=real_number, required=True, help="final time")
@@ -64,15 +87,21 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="N equally spaced output times from 0 to t-end inclusive (default 101)")
     p.add_argument("--snapshots", type=int, default=5,
                    help="density snapshots kept (equally spaced among the samples; default 5)")
-    p.add_argument("--method", default="auto", choices=("auto", "grid", "mesh"),
-                   help="discretisation for cn/chebyshev (auto: grid where the chart allows)")
+    p.add_argument("--method", default="auto", choices=("auto", "grid", "mesh", "spectral"),
+                   help="discretisation for cn/chebyshev (auto: grid where the chart allows); "
+                   "3D space: spectral (exact: s3, berger) or grid, auto = spectral where "
+                   "it exists")
     p.add_argument("--resolution", type=int, default=None, help="grid/mesh resolution (as "
-                   "for eigs; default 64 for grid, 5 for icosphere meshes)")
-    p.add_argument("--propagator", default="cn", choices=PROPAGATORS,
-                   help="cn (Crank–Nicolson), chebyshev (error 1e-12 per sample), krylov "
-                   "(shift-invert Krylov space of the packet, state converged to 1e-6: long "
-                   "runs on fine meshes), exact (surfaces of revolution: azimuthal-block "
-                   "eigenbasis)")
+                   "for eigs; default 64 for grid, 5 for icosphere meshes; 3D grid: cells "
+                   "across the first coordinate, default 12)")
+    p.add_argument("--propagator", default=None, choices=(*PROPAGATORS,
+                                                          *SPACE_ONLY_PROPAGATORS),
+                   help="cn (Crank–Nicolson, the default), chebyshev (error 1e-12 per "
+                   "sample), krylov (shift-invert Krylov space of the packet, state "
+                   "converged to 1e-6: long runs on fine meshes), exact (surfaces of "
+                   "revolution: azimuthal-block eigenbasis); 3D grid: auto (the default: "
+                   "bloch where the grid is translation invariant, else cn), bloch (exact "
+                   "in time, block by block), cn, chebyshev, krylov")
     add_spin_structure_argument(p)
     add_units_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
@@ -128,6 +157,26 @@ def run(args: argparse.Namespace) -> int:
     from curvedspin.progress import terminal_progress
     from curvedspin.quantum.packet_evolution import evolve_packet
 
+    if args.space is not None:
+        from curvedspin.classical.surfaces import SURFACES
+
+        if args.surface != "sphere" or args.mesh is not None:
+            raise UsageError("give one of --space, --surface or --mesh")
+        if args.space not in SURFACES:
+            return run_space(args)
+        args.surface = args.space
+    for flag, value in (("--wavevector", args.wavevector),
+                        ("--spin-direction", args.spin_direction)):
+        if value is not None:
+            raise UsageError(f"{flag} is for 3D spaces (--space); on a surface give "
+                             "--heading and --wavenumber")
+    if args.method == "spectral":
+        raise UsageError("--method spectral is for 3D spaces (--space); a surface's exact "
+                         "propagator is --propagator exact")
+    if args.propagator in SPACE_ONLY_PROPAGATORS:
+        raise UsageError(f"--propagator {args.propagator} is for 3D spaces (--space)")
+    if args.propagator is None:
+        args.propagator = "cn"
     _check_args(args)
     spin_defaulted = take_default_spin(args, DEFAULT_SPIN)
     # printed as they come (an under-resolved packet is reported before the evolution runs)
@@ -154,6 +203,92 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(_table(summary))
     return 0
+
+
+def run_space(args: argparse.Namespace) -> int:
+    """``evolve --space NAME`` for a three-dimensional space (checks first, then the run,
+    then the outputs: bad input writes nothing)."""
+    from curvedspin.progress import terminal_progress
+    from curvedspin.quantum.evolution import check_times
+    from curvedspin.quantum.evolution3d import evolve_space_packet
+
+    check_output(args.out, (".npz",), "--out")
+    check_output(args.plot, PLOT_FORMATS, "--plot")
+    if args.method == "mesh":
+        raise UsageError("--method mesh is for surfaces; a 3D space takes spectral or grid")
+    if args.propagator == "exact":
+        raise UsageError("--propagator exact is for surfaces of revolution; on a 3D space "
+                         "use --method spectral (exact), or --propagator bloch on the grid")
+    if args.movie is not None:
+        raise UsageError("--movie is for surfaces; on a 3D space use --out or --plot")
+    if args.heading != 0.0 or args.wavenumber != 0.0:
+        raise UsageError("on a 3D space the packet's motion is --wavevector K1 K2 K3, not "
+                         "--heading/--wavenumber")
+    if args.wavevector is None:
+        raise UsageError("a 3D packet needs --wavevector K1 K2 K3")
+    direction = [0.0, 0.0, 1.0] if args.spin_direction is None else args.spin_direction
+    for flag, value, what in (("--at", args.at, "the chart coordinates U1 U2 U3"),
+                              ("--wavevector", args.wavevector, "K1 K2 K3"),
+                              ("--spin-direction", direction, "N1 N2 N3")):
+        if len(value) != 3:
+            raise UsageError(f"on a 3D space {flag} takes three numbers, {what}; got "
+                             f"{len(value)}")
+    if not (math.isfinite(args.width) and args.width > 0):
+        raise UsageError(f"--width must be positive, got {args.width:g}")
+    if args.resolution is not None and args.resolution < 3:
+        raise UsageError(f"--resolution must be an integer ≥ 3, got {args.resolution}")
+    check_times(args.t_end, args.dt, args.samples)
+    spin_defaulted = take_default_spin(args, DEFAULT_SPIN)
+    with one_line_warnings(args.quiet), terminal_progress("evolve", args.quiet) as report:
+        result = evolve_space_packet(
+            args.space, dict(args.param), spin=args.spin, at=tuple(args.at),
+            wavenumber=tuple(args.wavevector), spin_direction=tuple(direction),
+            width=args.width, t_end=args.t_end, samples=args.samples, method=args.method,
+            resolution=args.resolution, propagator=args.propagator or "auto", dt=args.dt,
+            spin_structure=args.spin_structure, hbar=args.hbar, mass=args.mass,
+            progress=report)
+    if args.out is not None:
+        result.save(args.out)
+    if args.plot is not None:
+        atomic_write(args.plot, lambda tmp: _plot_space(result, tmp))
+    note_default_spin(args, spin_defaulted, result.spin)
+    summary = result.to_dict()
+    print(json.dumps(summary) if args.json else _table_space(summary))
+    return 0
+
+
+def _table_space(s: dict) -> str:
+    vec = ", ".join
+    extra = (f"Peter–Weyl blocks a ≤ {s['a_max']} ({s['basis_size']} functions), captured "
+             f"norm {s['captured_norm']:.10f}" if s["method"] == "spectral" else
+             "grid {} cells".format("x".join(map(str, s["shape"]))))
+    return "\n".join([
+        f"{s['space']}, spin j = {s['spin']}, {s['method']} ({s['dof']} unknowns), "
+        f"propagator {s['propagator']}" + (f", dt = {s['dt']:.3g}" if s["dt"] else ""), extra,
+        f"t = 0 … {s['t_end']:g} ({s['samples']} samples)   ⟨H⟩ = {s['energy']:.8g}",
+        f"norm drift {s['norm_drift']:.2e}   energy drift (relative) {s['energy_drift']:.2e}",
+        f"final centroid ({vec(f'{x:.6f}' for x in s['final_centroid'])})",
+        f"⟨S⟩ ({s['spin_frame']} frame): start ({vec(f'{x:.6f}' for x in s['initial_spin'])})"
+        f", end ({vec(f'{x:.6f}' for x in s['final_spin'])})",
+        f"setup {s['timings']['setup_s']:.2f} s   evolve {s['timings']['evolve_s']:.2f} s"])
+
+
+def _plot_space(result, path: Path) -> None:
+    """The centroid's components and ⟨S⟩ against time."""
+    plt = _pyplot()
+    d = result.arrays()
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    for k in range(d["centroid"].shape[1]):
+        ax1.plot(d["t"], d["centroid"][:, k], label=f"x{k + 1}")
+    for k in range(3):
+        ax2.plot(d["t"], d["spin_expectation"][:, k], label=f"S{k + 1}")
+    ax1.set(xlabel="t", title=f"{result.space}: centroid")
+    ax2.set(xlabel="t", title=f"⟨S⟩ ({result.info['spin_frame']} frame), j = {result.spin}")
+    ax1.legend()
+    ax2.legend()
+    fig.tight_layout()
+    fig.savefig(path, format=path.suffix.lstrip(".") or "png", dpi=110)
+    plt.close(fig)
 
 
 def _table(s: dict) -> str:

@@ -177,6 +177,30 @@ def test_peter_weyl_eigenfunctions_solve_the_equation(eps):
             np.max(np.abs(psi[..., n]))
 
 
+@pytest.mark.parametrize("space, values", [("s3", {"radius": 1.0}),
+                                           ("berger", {"radius": 1.0, "eps": 0.5})])
+def test_spectral_eigenvectors_are_eigenvectors_of_the_grid(space, values):
+    """The sampled spectral eigenfunctions (chart frame) satisfy the grid's H on the same
+    nodes: Rayleigh quotients within the grid's O(h²) error, ≤ C_MAX/12² relative at the
+    12-cell sample grid (measured ≤ 1.6e-2)."""
+    from fractions import Fraction
+
+    from curvedspin.classical.spaces import make_space
+    from curvedspin.quantum.bundle import assemble
+    from curvedspin.quantum.discretisations.grid3d import chart_axes
+    from curvedspin.quantum.discretisations.grid3d_bloch import grid3d_bundle
+    from curvedspin.quantum.spectral3d import SAMPLE_SHAPE
+
+    m = make_space(space, values)
+    bundle = grid3d_bundle(m, chart_axes(m, SAMPLE_SHAPE[space]))
+    for j in ("1/2", "1"):
+        lev, vec, _, _ = spectral_eigenpairs(space, values, Fraction(j), 10, None)
+        H, M = assemble(bundle, j, mass=0.5)
+        rq = np.array([(v.conj() @ (H @ v)).real / (v.conj() @ (M @ v)).real
+                       for v in vec.T])
+        assert np.max(np.abs(rq - lev)) <= C_MAX / 12**2 * max(lev.max(), 1.0)
+
+
 def test_spectral_eigenfunctions_are_normalised():
     """Σ mass·|ψ|² on the sample grid is 1 to the midpoint rule's accuracy: ≤ (h²/24)·max
     of the density's second derivative relative, ≲ 2e-3 on these grids (measured ≤ 1.1e-3)."""
