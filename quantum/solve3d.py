@@ -57,9 +57,9 @@ _LARGE = 200_000              # unknowns above which a memory estimate is report
 
 def grid3d_shape(manifold, n: int) -> tuple[int, int, int]:
     """Cells per axis: n across the first coordinate, n·r_d across the others with r_d ≥ 1
-    the integer nearest the ratio of the longest coordinate lines (sampled on a 9 × 9 × 65
-    grid per axis): integer ratios keep every h_d proportional to 1/n, which Richardson
-    extrapolation over a ladder of n needs."""
+    the smallest integer at least the ratio of the longest coordinate lines (sampled on a
+    9 × 9 × 65 grid per axis), so no cell is longer than the first axis's: integer ratios keep
+    every h_d proportional to 1/n, which Richardson extrapolation over a ladder of n needs."""
     lengths = []
     for d in range(3):
         grids = []
@@ -72,7 +72,7 @@ def grid3d_shape(manifold, n: int) -> tuple[int, int, int]:
         line = np.sqrt(np.abs(g[..., d, d]))
         lo, hi = manifold.domain[d]
         lengths.append(float(np.max(np.mean(line, axis=d))) * (hi - lo))
-    return tuple(max(3, n * max(1, int(round(L / lengths[0])))) for L in lengths)
+    return tuple(max(3, n * max(1, math.ceil(L / lengths[0] - 1e-6))) for L in lengths)
 
 
 def estimate_grid3d_memory(nodes: int, dim: int, k: int) -> int:

@@ -33,8 +33,9 @@ def test_json_contract_3d(capsys):
                        "--json", *GRID)
     obj = json.loads(out)
     assert obj["method"] == "grid" and obj["resolution"] == 8 and obj["dimension"] == 3
-    assert obj["shape"] == [8, 16, 16] and obj["reduced_axes"] == [1, 2]
-    assert obj["dof"] == 8 * 16 * 16 * 3 and len(obj["exact"]) == 6
+    # ξ-lines up to 2.31 times longer than the η-lines (ε = 0.5): 3 × 8 cells across them
+    assert obj["shape"] == [8, 24, 24] and obj["reduced_axes"] == [1, 2]
+    assert obj["dof"] == 8 * 24 * 24 * 3 and len(obj["exact"]) == 6
 
 
 def test_surfaces_keep_their_keys_and_space_accepts_them(capsys):
