@@ -1229,8 +1229,8 @@ The error has an expansion in even powers of $h$, but a degenerate level is spli
 grid and its members have no smooth expansion; the *mean* of a multiplet does. Grouping the
 30 levels by the spectral multiplets (the top one may be cut and is left out) and removing
 $h^2$ and then $h^4$ from the three finest rungs, as `curvedspin eigs --extrapolate 3` does,
-takes the largest error from the raw $4.7\times10^{-4}$ to $7.8\times10^{-8}$ over the rungs
-16, 32, 64 (fast mode), and from $1.2\times10^{-4}$ to $1.2\times10^{-9}$ over 32, 64, 128.
+takes the largest error from the raw $3.6\times10^{-4}$ to $3.4\times10^{-8}$ over the rungs
+16, 32, 64 (fast mode), and from $9.0\times10^{-5}$ to $5.1\times10^{-10}$ over 32, 64, 128.
 """),
     ("code", '''
 mult = [m.multiplicity for m in ref.multiplets][:-1]
@@ -1269,10 +1269,11 @@ $2(k+1)(k+2)$, the Dirac multiplicities of both signs); for $j = \tfrac12$ on ev
 sphere $\mathcal D^2 - \nabla^*\nabla$ is the constant $\mathrm{scal}/4 = (8 - 2\varepsilon^2)/4$ to
 $10^{-14}$, a test of the connection's sign (with $\gamma$ in place of $-\gamma$ the levels
 would look plausible and be wrong: $0.75, 2.75, \dots$ instead of $0.75, 4.75, \dots$ on the
-round sphere). The grid converges at order 2 (1.88, 1.97, 1.99, 2.00 between the rungs 8 to
-128); thanks to the Bloch blocks a rung of 3.1 million unknowns ($N = 64$) takes about 2 s and
-one of 25 million ($N = 128$) about 10 s, and two Richardson steps bring the 28 levels of the
-complete multiplets to $10^{-7}$ (16, 32, 64) or $10^{-9}$ (32, 64, 128).
+round sphere). The grid converges at order 2 (1.92, 1.98, 1.99, 2.00 between the rungs 8 to
+128); thanks to the Bloch blocks a rung of 7 million unknowns ($N = 64$) takes seconds
+(37 blocks of 192 unknowns each are solved, out of 36,864), and two Richardson steps bring the
+28 levels of the complete multiplets to $3\times10^{-8}$ (16, 32, 64) or $5\times10^{-10}$
+(32, 64, 128).
 """),
 ]
 
