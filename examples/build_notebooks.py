@@ -1277,6 +1277,116 @@ round sphere). The grid converges at order 2 (1.92, 1.98, 1.99, 2.00 between the
 """),
 ]
 
+# ------------------------------------------------------------------------------------- 08
+NB08 = [
+    ("md", r"""
+# 08 — The spinning top on $S^3$: classical orbits and the quantum packet
+
+A tangent rigid body on a three-dimensional space carries a spin vector $s$
+($\Sigma_{ab} = \varepsilon_{abc}s_c$). Papapetrou's equations, $m\,Dv/dt = R(v, S)$,
+$DS/dt = 0$, become on the round $S^3$ of radius $R$
+
+$$m\,\frac{Dv}{dt} = \frac{v \times s}{R^2}:$$
+
+a spin along the velocity leaves the orbit a great circle, a spin across it bends the orbit
+into a small circle with $\cot\rho = |s|/(mR|v|)$. On a Berger sphere (squashed Hopf fibres)
+the curvature is anisotropic and the orbit no longer closes. Both conserve the energy, the
+Casimir $\tfrac12|s|^2$ and one charge per Killing field (`trajectory_invariants`).
+
+On the quantum side the packet is a Gaussian with the spin-coherent fibre state $|j, \hat n\rangle$
+($\langle \hat S\rangle = j\hbar\hat n$). Its classical counterpart has $s = -j\hbar\hat n$ — the
+classical spin vector is minus the body's angular momentum — and the packet follows the
+*ensemble* of classical tops drawn from its Wigner function (spins from the coherent
+state's Husimi function), better as $j$ grows (`curvedspin.quantum.compare3d`).
+"""),
+    ("code", header(local=("import curvedspin as cs",
+                           "from curvedspin.classical.killing import spin_from_vector, "
+                           "trajectory_invariants",
+                           "from curvedspin.quantum.compare3d import compare_space")) + '''
+START = [np.pi / 4, 0.3, 0.2]          # on the Clifford torus: far from the chart's axes
+'''),
+    ("md", r"""
+## Geodesics and spinning orbits
+
+Speed 1, spin $|s| = 1$ across the motion ($\cot\rho = 1$: a circle of radius
+$R\sin\rho = 1/\sqrt2$ in $\mathbb R^4$, period $2\pi\sin\rho$), on the unit $S^3$ and on the
+Berger sphere $\varepsilon = 0.6$. The orbits are drawn in the $(x_1, x_2)$ and $(x_3, x_4)$
+planes of $\mathbb R^4$.
+"""),
+    ("code", '''
+spaces = {"S³": cs.make_space("s3", {"radius": 1.0}),
+          "Berger ε = 0.6": cs.make_space("berger", {"radius": 1.0, "eps": 0.6})}
+spins = {"geodesic": [0.0, 0.0, 0.0], "spin ⊥ v": [0.0, 0.0, 1.0],
+         "spin ∥ v": [0.0, 1.0, 0.0]}
+T = 2 * np.pi
+fig, axes = plt.subplots(2, 2, figsize=(9, 8))
+for row, (label, M) in zip(axes, spaces.items(), strict=True):
+    for name, s in spins.items():
+        tr = cs.integrate(M, START, [0.0, 1.0, 0.0], spin_from_vector(s), T, samples=801,
+                          form="papapetrou")
+        inv = trajectory_invariants(tr)
+        print(f"{label:15s} {name:9s}: energy {inv['energy']:.6f}, casimir "
+              f"{inv['casimir']:.3f}, {len(inv['killing'])} Killing charges, "
+              f"max drift {inv['max_drift']:.1e}")
+        assert inv["max_drift"] < 1e-8
+        X = tr.xyz
+        row[0].plot(X[:, 0], X[:, 1], label=name)
+        row[1].plot(X[:, 2], X[:, 3], label=name)
+    row[0].set(title=f"{label}: (x1, x2)", aspect="equal")
+    row[1].set(title=f"{label}: (x3, x4)", aspect="equal")
+    row[0].legend(fontsize=7)
+fig.tight_layout()
+save(fig, "08_classical_orbits.png")
+'''),
+    ("md", r"""
+## The packet against the top, $j = \tfrac12, 2, 8$
+
+$\hbar = m = 1$, wave vector $k = 4$ along $e_2$, spin along $e_3$, width $w = 0.35$, the
+exact Peter–Weyl propagation, an ensemble of 32 tops (Sobol points). Distances are chordal
+in $\mathbb R^4$ between the projected centroid $R\langle X\rangle/|\langle X\rangle|$ and the
+ensemble's projected mean; spin angles between $\langle\hat S\rangle$ and the ensemble's mean
+$-s$, both in the invariant frame of the Peter–Weyl basis. The spin force grows with $j$
+here ($\hbar$ fixed), and the packet's spin direction follows the ensemble's ever closer
+(0.74, 0.37, 0.07 rad at $j = \tfrac12, 2, 8$ over half a spinless period); the positions
+stay within about $0.2$–$0.3R$, the packet's own spread at $kw = 1.4$.
+"""),
+    ("code", '''
+t_end = (0.25 if FAST else 0.5) * 2 * np.pi / 4
+runs = {}
+for j in ("1/2", "2", "8"):
+    runs[j] = compare_space("s3", {"radius": 1.0}, spin=j, at=START,
+                            wavenumber=(0.0, 4.0, 0.0), spin_direction=(0, 0, 1), width=0.35,
+                            t_end=t_end, samples=5 if FAST else 9, ensemble=32)
+    d = runs[j].to_dict()
+    print(f"j = {j:>3}: {d['dof']:6d} functions; max distance to the ensemble "
+          f"{d['max_distance_ensemble']:.3f} (to the single orbit {d['max_distance']:.3f}), "
+          f"spin angle {d['max_spin_angle_ensemble']:.3f} rad, "
+          f"{d['timings']['total_s']:.1f} s")
+    assert d["norm_drift"] < 1e-10
+angles = [runs[j].to_dict()["max_spin_angle_ensemble"] for j in runs]
+assert angles[2] < angles[0]
+
+fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+for j, c in runs.items():
+    ax1.plot(c.t, c.distance_ensemble, "-o", ms=3, label=f"j = {j}: ensemble")
+    ax1.plot(c.t, c.distance, ":", color=ax1.lines[-1].get_color(), label=f"j = {j}: orbit")
+    ax2.plot(c.t, c.spin_angle_ensemble, "-o", ms=3, label=f"j = {j}")
+ax1.set(xlabel="t", ylabel="chordal distance in R⁴", title="centroid − classical")
+ax2.set(xlabel="t", ylabel="angle (rad)", title="⟨S⟩ − ensemble spin")
+ax1.legend(fontsize=7)
+ax2.legend(fontsize=7)
+fig.tight_layout()
+save(fig, "08_quantum_vs_classical.png")
+'''),
+    ("md", r"""
+What to see: the spinning orbits of $S^3$ close (a small circle), those of the Berger sphere
+precess; every invariant is conserved to $10^{-9}$ or better. The quantum packet's spin
+follows the classical ensemble's closer as $j$ grows; at fixed $j\hbar$ and $\hbar k$, halving
+$\hbar$ (with $w \propto \sqrt\hbar$) shrinks both the centroid distance and the spin angle
+by factors of about 2.2 and 2.8 (tests/physics/test_compare3d.py).
+"""),
+]
+
 NOTEBOOKS = {
     "01_sphere_spectrum": NB01,
     "02_spheroids_and_torus": NB02,
@@ -1285,6 +1395,7 @@ NOTEBOOKS = {
     "05_torus_drift": NB05,
     "06_semiclassical_limit": NB06,
     "07_three_sphere": NB07,
+    "08_spinning_top_on_S3": NB08,
 }
 
 

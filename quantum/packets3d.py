@@ -130,7 +130,7 @@ def space_packet(space: str, params: Mapping | None = None, *, spin: str | float
     """
     from curvedspin.classical.spaces import resolve_space_params
 
-    from .solve3d import _space
+    from .space_cache import cached_space as _space
 
     j = parse_spin(spin)
     if j < 0:

@@ -26,7 +26,6 @@ the nodes' embedding (R⁴ for S³ and the Berger spheres, see
 
 from __future__ import annotations
 
-import functools
 import math
 import time
 from collections.abc import Callable, Mapping
@@ -161,13 +160,11 @@ def solve_space(space: str = "s3", *, params: Mapping[str, str | float] | None =
     return res
 
 
-@functools.lru_cache(maxsize=8)
 def _space(name: str, items: tuple):
-    """The catalogue space, built once per parameter set (its symbolic geometry takes
-    seconds; a resolution ladder or a sweep asks for the same space again)."""
-    from curvedspin.classical.spaces import make_space
+    """The catalogue space, built once per parameter set (:mod:`.space_cache`)."""
+    from .space_cache import cached_space
 
-    return make_space(name, dict(items))
+    return cached_space(name, items)
 
 
 def _check_spin_structure(space: str, values: dict, spin_structure: str | None) -> None:

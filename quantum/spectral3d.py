@@ -77,7 +77,7 @@ def _peter_weyl(values: dict, j: Fraction, k: int):
         from .discretisations.grid3d import chart_axes
         from .discretisations.grid3d_bloch import grid3d_bundle
         from .packets3d import peter_weyl_on_grid
-        from .solve3d import _space
+        from .space_cache import cached_space as _space
 
         space = "s3" if eps == 1.0 and "eps" not in values else "berger"
         items = tuple(sorted(values.items()))

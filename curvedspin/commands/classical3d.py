@@ -86,7 +86,7 @@ def run_space(args: argparse.Namespace) -> int:
 
 
 def _space(name: str, items: tuple):
-    from curvedspin.quantum.solve3d import _space as cached
+    from curvedspin.quantum.space_cache import cached_space as cached
 
     return cached(name, items)
 

@@ -11,6 +11,17 @@ One call of :func:`curvedspin.quantum.semiclassical.compare`: the packet (as for
 classical particle (as for ``classical``, Papapetrou form, speed ħk/m) from the same point,
 heading and spin, and a Wigner ensemble of classical particles. ``--mesh`` is refused: the
 classical side needs the smooth surface.
+
+On the round three-sphere (the flags of ``evolve --space``):
+
+    curvedspin compare --space s3 [--param radius=R] --spin J --at U1 U2 U3
+                       --wavevector K1 K2 K3 [--spin-direction N1 N2 N3] --width W --t-end T
+                       [--samples N] [--ensemble N] [--seed N] [--hbar H] [--mass M]
+                       [--json] [--out FILE.npz] [--plot FILE.png] [--quiet]
+
+runs :func:`curvedspin.quantum.compare3d.compare_space`: the spin-j coherent packet (exact
+Peter–Weyl propagation) against the spinning top of Papapetrou's equations (spin −jħn̂) and a
+Wigner/Husimi ensemble of tops, positions in R⁴ and spins in the invariant frame.
 """
 
 from __future__ import annotations
@@ -60,16 +71,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("compare", help="a wave packet against the classical particle and "
                        "its ensemble")
     add_surface_arguments(p)
+    p.add_argument("--space", default=None, help="the round three-sphere s3 (then --at U1 U2 "
+                   "U3, --wavevector, --spin-direction); see `curvedspin spaces`")
     p.add_argument("--mesh", type=Path, help="not supported: the classical side needs the "
                    "smooth surface")
     p.add_argument("--spin", default=None, help="spin weight s (integer or half-integer; "
                    "default 0)")
-    p.add_argument("--at", nargs=2, type=real_number, required=True, metavar=("U", "V"),
-                   help="start (packet centre) in the surface's coordinates")
+    p.add_argument("--at", nargs="+", type=real_number, required=True, metavar="U",
+                   help="start (packet centre): U V in the surface's coordinates, U1 U2 U3 "
+                   "(chart coordinates) with --space")
     p.add_argument("--heading", type=real_number, default=0.0,
                    help="direction: radians from e_1 toward e_2 (default 0)")
-    p.add_argument("--wavenumber", type=real_number, required=True,
-                   help="k: momentum ħk, classical speed v = ħk/m")
+    p.add_argument("--wavenumber", type=real_number, default=None,
+                   help="k: momentum ħk, classical speed v = ħk/m (required on a surface)")
+    p.add_argument("--wavevector", nargs="+", type=real_number, default=None,
+                   metavar="K", help="--space: K1 K2 K3, the wave vector in the orthonormal "
+                   "chart frame at the centre (speed ħ|k|/m)")
+    p.add_argument("--spin-direction", nargs="+", type=real_number, default=None,
+                   metavar="N", help="--space: N1 N2 N3, the coherent spin state's axis in "
+                   "that frame (normalised; default 0 0 1)")
     p.add_argument("--width", type=positive_float, required=True,
                    help="Δ (geodesic): |ψ|² ∝ exp(−d²/(2Δ²))")
     p.add_argument("--t-end", type=positive_float, required=True, help="final time")
@@ -101,6 +121,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _check_args(args: argparse.Namespace) -> None:
+    if args.wavevector is not None or args.spin_direction is not None:
+        raise UsageError("--wavevector and --spin-direction are for 3D spaces (--space); on "
+                         "a surface give --heading and --wavenumber")
+    if len(args.at) != 2:
+        raise UsageError(f"on a surface --at takes two numbers, U V; got {len(args.at)}")
+    if args.wavenumber is None:
+        raise UsageError("a surface packet needs --wavenumber K")
     if args.mesh is not None:
         raise UsageError("compare needs the smooth surface for the classical side: use "
                          "--surface (mesh files are not supported)")
@@ -120,6 +147,8 @@ def run(args: argparse.Namespace) -> int:
     from curvedspin.quantum.discretisations.axisym import is_axisymmetric
     from curvedspin.quantum.semiclassical import compare
 
+    if args.space is not None:
+        return run_space(args)
     _check_args(args)
     spin_defaulted = take_default_spin(args, DEFAULT_SPIN)
     manifold = make_surface(args.surface, dict(args.param))
@@ -156,6 +185,98 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(_table(summary))
     return 0
+
+
+def run_space(args: argparse.Namespace) -> int:
+    """``compare --space s3``: checks first, then the run, then the outputs (bad input
+    writes nothing)."""
+    from curvedspin.progress import terminal_progress
+    from curvedspin.quantum.compare3d import COMPARE_SPACES, compare_space
+    from curvedspin.quantum.evolution import check_times
+
+    if args.space not in COMPARE_SPACES:
+        raise UsageError(f"compare --space supports {', '.join(COMPARE_SPACES)} (the round "
+                         f"three-sphere), not {args.space!r}")
+    check_output(args.out, (".npz",), "--out")
+    check_output(args.plot, PLOT_FORMATS, "--plot")
+    if args.mesh is not None:
+        raise UsageError("give one of --space or --mesh")
+    if args.movie is not None:
+        raise UsageError("--movie is for surfaces; on a 3D space use --out or --plot")
+    if args.heading != 0.0 or args.wavenumber is not None:
+        raise UsageError("on a 3D space the packet's motion is --wavevector K1 K2 K3, not "
+                         "--heading/--wavenumber")
+    if args.method not in ("auto",) or args.propagator != "chebyshev" \
+            or args.resolution is not None or args.spin_structure is not None:
+        raise UsageError("--method, --propagator, --resolution and --spin-structure are for "
+                         "surfaces; on s3 the packet is propagated exactly (Peter–Weyl)")
+    if args.wavevector is None:
+        raise UsageError("a 3D packet needs --wavevector K1 K2 K3")
+    direction = [0.0, 0.0, 1.0] if args.spin_direction is None else args.spin_direction
+    for flag, value, what in (("--at", args.at, "the chart coordinates U1 U2 U3"),
+                              ("--wavevector", args.wavevector, "K1 K2 K3"),
+                              ("--spin-direction", direction, "N1 N2 N3")):
+        if len(value) != 3:
+            raise UsageError(f"on a 3D space {flag} takes three numbers, {what}; got "
+                             f"{len(value)}")
+    if not any(x != 0 for x in args.wavevector):
+        raise UsageError("--wavevector must be non-zero: the classical top needs a speed")
+    if args.ensemble == 1:
+        raise UsageError("--ensemble must be 0 or at least 2")
+    check_times(args.t_end, None, args.samples)
+    spin_defaulted = take_default_spin(args, DEFAULT_SPIN)
+    t0 = time.perf_counter()
+    with one_line_warnings(args.quiet), terminal_progress("compare", args.quiet) as report:
+        cmp = compare_space(args.space, dict(args.param), spin=args.spin, at=tuple(args.at),
+                            wavenumber=tuple(args.wavevector), spin_direction=tuple(direction),
+                            width=args.width, t_end=args.t_end, samples=args.samples,
+                            ensemble=args.ensemble, seed=args.seed, hbar=args.hbar,
+                            mass=args.mass, progress=report)
+    elapsed = time.perf_counter() - t0
+    if args.out is not None:
+        save_npz(args.out, cmp.arrays())
+    if args.plot is not None:
+        atomic_write(args.plot, lambda tmp: plot_space_comparison(cmp, tmp))
+    summary = cmp.to_dict()
+    summary.update({"surface": args.space, "total_s": round(elapsed, 6)})
+    note_default_spin(args, spin_defaulted, summary["spin"])
+    print(json.dumps(summary) if args.json else _table_space(summary))
+    return 0
+
+
+def _table_space(s: dict) -> str:
+    ens = s["ensemble_size"]
+    return "\n".join([
+        f"{s['space']}, spin j = {s['spin']}, |k| = {math.hypot(*s['wavevector']):g}, "
+        f"w = {s['width']:g}, {s['quantum_method']} ({s['dof']} functions), ensemble {ens}",
+        f"classical period {_fmt(s['period_classical'])}",
+        f"max over the first period: distance to the orbit "
+        f"{s['max_distance_first_period']:.4g}"
+        + (f", to the ensemble mean {s['max_distance_ensemble_first_period']:.4g}" if ens
+           else ""),
+        f"spin angle (rad) to the orbit's {s['max_spin_angle_first_period']:.4g}"
+        + (f", to the ensemble's {s['max_spin_angle_ensemble_first_period']:.4g}" if ens
+           else "")
+        + ("" if s["first_period_covered"] else " (t-end is shorter than one period)"),
+        f"total {s['total_s']:.2f} s"])
+
+
+def plot_space_comparison(cmp, path: Path) -> None:
+    """Distances and spin angles against time (quantum − orbit, quantum − ensemble)."""
+    plt = _pyplot()
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    ax1.plot(cmp.t, cmp.distance, "r-", label="quantum − classical orbit")
+    ax2.plot(cmp.t, cmp.spin_angle, "r-", label="quantum − classical orbit")
+    if cmp.ensemble_size:
+        ax1.plot(cmp.t, cmp.distance_ensemble, "b-", label="quantum − ensemble mean")
+        ax2.plot(cmp.t, cmp.spin_angle_ensemble, "b-", label="quantum − ensemble mean")
+    ax1.set(xlabel="t", ylabel="chordal distance in R⁴", title="centroid")
+    ax2.set(xlabel="t", ylabel="angle (rad)", title="spin direction (invariant frame)")
+    ax1.legend(fontsize=7)
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, format=path.suffix.lstrip(".") or "png", dpi=110)
+    plt.close(fig)
 
 
 def _fmt(x) -> str:

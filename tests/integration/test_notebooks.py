@@ -33,10 +33,12 @@ FIGURES = {
     "06_semiclassical_limit": ["06_distance_vs_hbar.png", "06_ebk_sphere.png",
                                "06_bohr_sommerfeld_spheroid.png"],
     "07_three_sphere": ["07_s3_levels.png", "07_berger_levels.png", "07_grid_convergence.png"],
+    "08_spinning_top_on_S3": ["08_classical_orbits.png", "08_quantum_vs_classical.png"],
 }
 # the wave-packet notebooks: 20-45 s each in fast mode on the loaded 2-core machine (the
 # azimuthal eigenbasis of a k = 20-80 packet, hundreds of blocks); CI runs them all the same
-SLOW = {"04_packet_on_the_sphere", "05_torus_drift", "06_semiclassical_limit"}
+SLOW = {"04_packet_on_the_sphere", "05_torus_drift", "06_semiclassical_limit",
+        "08_spinning_top_on_S3"}
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
