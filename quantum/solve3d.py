@@ -75,13 +75,17 @@ def grid3d_shape(manifold, n: int) -> tuple[int, int, int]:
 
 
 def estimate_grid3d_memory(nodes: int, dim: int, k: int) -> int:
-    """Bytes of one sparse 3D solve: H (≤ 27 blocks of d² per node) and the nested-
-    dissection factor, whose fill grows as n^{4/3} in 3D (≈ 60 n^{4/3} measured on this
-    machine for a 3-component 7-point operator, ×2 for the cross terms' wider stencil),
-    and the Lanczos basis (≈ 3k vectors). Complex entries, 16 bytes + 4 for an index."""
+    """Bytes of one sparse 3D solve: the process itself (~200 MiB), the bundle's element
+    arrays and their assembly (≤ 12 kB per unknown: 660 MiB measured at 49k unknowns, j = 1),
+    H (≤ 27 blocks of d² per node), the nested-dissection factor, whose fill grows as
+    n^{4/3} in 3D (≈ 60 n^{4/3} measured on this machine for a 3-component 7-point operator,
+    ×2 for the cross terms' wider stencil), and the Lanczos basis (≈ 3k vectors). Complex
+    entries, 16 bytes + 4 for an index. Measured peak / estimate (benchmarks/grid3d.py):
+    ≤ 1 from 2.6k to 110k unknowns once the first two terms are counted."""
     n = nodes * dim
     fill = 120.0 * n ** (4.0 / 3.0)
-    return int(20 * (27 * dim * n + fill) + 16 * n * 3 * max(k, 10))
+    return int((200 << 20) + 12_000 * n + 20 * (27 * dim * n + fill)
+               + 16 * n * 3 * max(k, 10))
 
 
 def solve_space(space: str = "s3", *, params: Mapping[str, str | float] | None = None,
@@ -235,10 +239,14 @@ def _solve_grid(manifold, j: Fraction, k: int, n: int | None, spin_structure: st
                   "lifts": [ax.sign for ax in axes if ax.periodic]}
     nodes = int(np.prod(shape))
     if reduced:
-        op = bloch_operator(manifold, axes, reduced, j)
-        t1 = time.perf_counter()
-        bs = bloch_spectrum(op, k)
-        t2 = time.perf_counter()
+        from .threads import one_blas_thread
+
+        # many small dense eigh calls: threaded BLAS made them 1.5–17x slower here
+        with one_blas_thread():
+            op = bloch_operator(manifold, axes, reduced, j)
+            t1 = time.perf_counter()
+            bs = bloch_spectrum(op, k)
+            t2 = time.perf_counter()
         info.update(blocks_solved=bs.blocks_solved, blocks=bs.info["blocks"],
                     positivity_margin=op.grid.margin)
         vectors = BlochVectors(op, bs)
