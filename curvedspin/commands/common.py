@@ -24,7 +24,8 @@ from curvedspin.progress import progress  # noqa: F401 — re-exported for the s
 
 __all__ = ["UsageError", "OutputError", "Parser", "positive_float", "surface_param",
            "check_output", "atomic_write", "save_npz", "progress", "add_surface_arguments",
-           "PLOT_FORMATS", "one_line_warnings", "take_default_spin", "note_default_spin"]
+           "PLOT_FORMATS", "one_line_warnings", "take_default_spin", "note_default_spin",
+           "space_packet_vectors"]
 
 PLOT_FORMATS = (".png", ".pdf", ".svg")
 MOVIE_FORMATS = (".gif", ".mp4")
@@ -104,6 +105,22 @@ def check_mesh_or_surface(args: argparse.Namespace) -> None:
     """Refuse ``--mesh`` together with ``--surface``/``--param`` (one geometry per run)."""
     if args.mesh is not None and (args.surface != "sphere" or args.param):
         raise UsageError("give either --mesh or --surface/--param, not both")
+
+
+def space_packet_vectors(args: argparse.Namespace) -> list[float]:
+    """The 3D packet's vectors of ``evolve``/``compare --space``: refuse a missing
+    --wavevector or a --at, --wavevector or --spin-direction that is not three numbers;
+    return the spin direction (default e_3)."""
+    if args.wavevector is None:
+        raise UsageError("a 3D packet needs --wavevector K1 K2 K3")
+    direction = [0.0, 0.0, 1.0] if args.spin_direction is None else args.spin_direction
+    for flag, value, what in (("--at", args.at, "the chart coordinates U1 U2 U3"),
+                              ("--wavevector", args.wavevector, "K1 K2 K3"),
+                              ("--spin-direction", direction, "N1 N2 N3")):
+        if len(value) != 3:
+            raise UsageError(f"on a 3D space {flag} takes three numbers, {what}; got "
+                             f"{len(value)}")
+    return direction
 
 
 def check_movie_output(path: Path | None, flag: str = "--movie") -> None:

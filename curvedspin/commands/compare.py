@@ -46,6 +46,7 @@ from .common import (
     positive_float,
     real_number,
     save_npz,
+    space_packet_vectors,
     take_default_spin,
 )
 
@@ -210,15 +211,7 @@ def run_space(args: argparse.Namespace) -> int:
             or args.resolution is not None or args.spin_structure is not None:
         raise UsageError("--method, --propagator, --resolution and --spin-structure are for "
                          "surfaces; on s3 the packet is propagated exactly (Peter–Weyl)")
-    if args.wavevector is None:
-        raise UsageError("a 3D packet needs --wavevector K1 K2 K3")
-    direction = [0.0, 0.0, 1.0] if args.spin_direction is None else args.spin_direction
-    for flag, value, what in (("--at", args.at, "the chart coordinates U1 U2 U3"),
-                              ("--wavevector", args.wavevector, "K1 K2 K3"),
-                              ("--spin-direction", direction, "N1 N2 N3")):
-        if len(value) != 3:
-            raise UsageError(f"on a 3D space {flag} takes three numbers, {what}; got "
-                             f"{len(value)}")
+    direction = space_packet_vectors(args)
     if not any(x != 0 for x in args.wavevector):
         raise UsageError("--wavevector must be non-zero: the classical top needs a speed")
     if args.ensemble == 1:

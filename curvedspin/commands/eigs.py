@@ -114,18 +114,9 @@ def run(args: argparse.Namespace) -> int:
                              solver=args.solver, threads=args.threads,
                              memory_report=None if args.quiet else _report)
         bar.update()
-    if args.out is not None:
-        res.save(args.out)
-    if args.plot is not None:
-        from curvedspin.plotting import plot_spectrum
+    from curvedspin.plotting import plot_spectrum
 
-        atomic_write(args.plot, lambda tmp: plot_spectrum(res, tmp))
-    note_default_spin(args, spin_defaulted, res.spin)
-    if args.json:
-        print(json.dumps(summary(res)))
-    else:
-        print(format_table(res))
-    return 0
+    return _report_result(args, res, spin_defaulted, plot_spectrum)
 
 
 def run_space(args: argparse.Namespace) -> int:
@@ -150,16 +141,20 @@ def run_space(args: argparse.Namespace) -> int:
         bar.update()
     if args.out is not None:
         _check_output_size(res, args.quiet)
+    from curvedspin.plotting import plot_space_spectrum
+
+    return _report_result(args, res, spin_defaulted, plot_space_spectrum)
+
+
+def _report_result(args: argparse.Namespace, res, spin_defaulted: bool, plot) -> int:
+    """The outputs of a solved spectrum: --out, --plot (drawn by ``plot``), the note of a
+    defaulted spin, then the --json object or the table."""
+    if args.out is not None:
         res.save(args.out)
     if args.plot is not None:
-        from curvedspin.plotting import plot_space_spectrum
-
-        atomic_write(args.plot, lambda tmp: plot_space_spectrum(res, tmp))
+        atomic_write(args.plot, lambda tmp: plot(res, tmp))
     note_default_spin(args, spin_defaulted, res.spin)
-    if args.json:
-        print(json.dumps(summary(res)))
-    else:
-        print(format_table(res))
+    print(json.dumps(summary(res)) if args.json else format_table(res))
     return 0
 
 

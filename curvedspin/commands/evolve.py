@@ -47,6 +47,7 @@ from .common import (
     note_default_spin,
     one_line_warnings,
     real_number,
+    space_packet_vectors,
     take_default_spin,
 )
 
@@ -224,15 +225,7 @@ def run_space(args: argparse.Namespace) -> int:
     if args.heading != 0.0 or args.wavenumber != 0.0:
         raise UsageError("on a 3D space the packet's motion is --wavevector K1 K2 K3, not "
                          "--heading/--wavenumber")
-    if args.wavevector is None:
-        raise UsageError("a 3D packet needs --wavevector K1 K2 K3")
-    direction = [0.0, 0.0, 1.0] if args.spin_direction is None else args.spin_direction
-    for flag, value, what in (("--at", args.at, "the chart coordinates U1 U2 U3"),
-                              ("--wavevector", args.wavevector, "K1 K2 K3"),
-                              ("--spin-direction", direction, "N1 N2 N3")):
-        if len(value) != 3:
-            raise UsageError(f"on a 3D space {flag} takes three numbers, {what}; got "
-                             f"{len(value)}")
+    direction = space_packet_vectors(args)
     if not (math.isfinite(args.width) and args.width > 0):
         raise UsageError(f"--width must be positive, got {args.width:g}")
     if args.resolution is not None and args.resolution < 3:

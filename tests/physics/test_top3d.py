@@ -24,6 +24,7 @@ from curvedspin.classical.killing import (
 )
 from curvedspin.classical.spaces import make_space
 from curvedspin.classical.trajectory import integrate, measure_period
+from curvedspin.quantum.spin import quaternion_multiply
 
 
 @pytest.fixture(scope="module")
@@ -166,16 +167,8 @@ def test_berger_spin_precession_in_the_invariant_frame(spaces):
                    20.0, samples=401)
     x = np.array([[0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], float)
 
-    def qmul(a, b):
-        w1, i1, j1, k1 = np.moveaxis(a, -1, 0)
-        w2, i2, j2, k2 = np.moveaxis(b, -1, 0)
-        return np.stack([w1 * w2 - i1 * i2 - j1 * j2 - k1 * k2,
-                         w1 * i2 + i1 * w2 + j1 * k2 - k1 * j2,
-                         w1 * j2 - i1 * k2 + j1 * w2 + k1 * i2,
-                         w1 * k2 + i1 * j2 - j1 * i2 + k1 * w2], -1)
-
     _, _, c = _invariant_frame_ode(eps, np.zeros(3), np.zeros(3), np.array([0.0, 1.0]))
-    F = np.stack([c[a] * qmul(np.broadcast_to(x[a], tr.xyz.shape), tr.xyz)
+    F = np.stack([c[a] * quaternion_multiply(x[a], tr.xyz)
                   for a in range(3)], -1)                       # (T, 4, 3)
     E = atlas(M).chart(0).frame_vectors(tr.coords)
     rot = np.einsum("kai,kib->kab", np.linalg.pinv(E), F)       # F-frame → chart frame
