@@ -31,13 +31,13 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
-from pathlib import Path
 
 import numpy as np
 
 from curvedspin.classical.errors import InputError, MemoryLimitError
 
 from . import packets3d as p3
+from .packet_evolution import RecordedRun
 from .packets3d import HOPF_SPACES, SpacePacket
 from .spin import quaternion_from_rotvec, spin_matrices, su2_representation
 
@@ -51,7 +51,7 @@ _BLOCH_MEMORY = 2 * 2**30          # bytes of Bloch eigenvectors refused above
 
 
 @dataclass
-class SpaceEvolutionResult:
+class SpaceEvolutionResult(RecordedRun):
     """The recorded evolution of a packet on a 3D space: ``data`` the arrays (``t, norm,
     energy, centroid, spin_expectation`` per sample; ``at, wavevector, spin_direction, spin,
     dof``), ``info`` the method's (``spin_frame``; spectral: ``captured_norm, a_max,
@@ -71,29 +71,12 @@ class SpaceEvolutionResult:
     info: dict = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
 
-    def arrays(self) -> dict:
-        """The npz arrays (their keys are a contract for scripts)."""
-        return self.data
-
-    def save(self, path: str | Path) -> None:
-        """Write :meth:`arrays` to ``path`` (.npz), atomically."""
-        from curvedspin.files import save_npz
-
-        save_npz(Path(path), self.data)
-
     def to_dict(self) -> dict:
         """The JSON summary of ``curvedspin evolve --space`` (its keys are a contract)."""
         d = self.data
-        norm, energy = d["norm"], d["energy"]
         return {
             "surface": self.space, "space": self.space, "dimension": 3,
-            "params": self.params, "spin": str(self.spin), "method": self.method,
-            "propagator": self.propagator, "resolution": self.resolution,
-            "dof": int(self.dof), "t_end": float(self.t_end), "samples": int(self.samples),
-            "dt": self.dt, "norm_drift": float(abs(norm - norm[0]).max()),
-            "energy_drift": float(abs(energy - energy[0]).max()
-                                  / max(abs(energy[0]), 1e-300)),
-            "energy": float(energy[0]),
+            "params": self.params, "spin": str(self.spin), **self._run_keys(),
             "final_centroid": [float(x) for x in d["centroid"][-1]],
             "initial_spin": [float(x) for x in d["spin_expectation"][0]],
             "final_spin": [float(x) for x in d["spin_expectation"][-1]],

@@ -27,14 +27,46 @@ if TYPE_CHECKING:
     from curvedspin.classical.geometry import Manifold
     from curvedspin.progress import ProgressCallback
 
-__all__ = ["EvolutionResult", "evolve_packet", "PROPAGATORS", "KRYLOV_TOL"]
+__all__ = ["RecordedRun", "EvolutionResult", "evolve_packet", "PROPAGATORS", "KRYLOV_TOL"]
 
 PROPAGATORS = ("cn", "chebyshev", "krylov", "exact")
 KRYLOV_TOL = 1e-6   # on the state, relative, block to block (evolution.Krylov)
 
 
+class RecordedRun:
+    """What every recorded packet evolution shares (:class:`EvolutionResult`, its 3D sibling
+    :class:`~curvedspin.quantum.evolution3d.SpaceEvolutionResult`): the npz arrays are
+    ``data``, and the run's common JSON keys."""
+
+    data: dict
+
+    def arrays(self) -> dict:
+        """The npz arrays (their keys are a contract for scripts)."""
+        return self.data
+
+    def save(self, path: str | Path) -> None:
+        """Write :meth:`arrays` to ``path`` (.npz), atomically."""
+        from curvedspin.files import save_npz
+
+        save_npz(Path(path), self.data)
+
+    def _run_keys(self) -> dict:
+        """``method, propagator, resolution, dof, t_end, samples, dt, norm_drift,
+        energy_drift, energy`` (drifts: max over the samples, the energy's relative)."""
+        norm, energy = self.data["norm"], self.data["energy"]
+        return {
+            "method": self.method, "propagator": self.propagator,
+            "resolution": self.resolution, "dof": int(self.dof),
+            "t_end": float(self.t_end), "samples": int(self.samples), "dt": self.dt,
+            "norm_drift": float(abs(norm - norm[0]).max()),
+            "energy_drift": float(abs(energy - energy[0]).max()
+                                  / max(abs(energy[0]), 1e-300)),
+            "energy": float(energy[0]),
+        }
+
+
 @dataclass
-class EvolutionResult:
+class EvolutionResult(RecordedRun):
     """The recorded evolution of a packet.
 
     ``data`` holds the arrays (``t, centroid_xyz, norm, energy`` and ``centroid_surface,
@@ -56,29 +88,12 @@ class EvolutionResult:
     title: str = ""
     timings: dict[str, float] = field(default_factory=dict)
 
-    def arrays(self) -> dict:
-        """The npz arrays (their keys are a contract for scripts)."""
-        return self.data
-
-    def save(self, path: str | Path) -> None:
-        """Write :meth:`arrays` to ``path`` (.npz), atomically."""
-        from curvedspin.files import save_npz
-
-        save_npz(Path(path), self.data)
-
     def to_dict(self) -> dict:
         """The JSON summary ``curvedspin evolve --json`` prints (its keys are a contract)."""
         d = self.data
-        norm, energy = d["norm"], d["energy"]
         return {
             "surface": self.surface, "params": self.params, "spin": str(self.spin),
-            "method": self.method, "propagator": self.propagator,
-            "resolution": self.resolution, "dof": int(self.dof),
-            "t_end": float(self.t_end), "samples": int(self.samples), "dt": self.dt,
-            "norm_drift": float(abs(norm - norm[0]).max()),
-            "energy_drift": float(abs(energy - energy[0]).max()
-                                  / max(abs(energy[0]), 1e-300)),
-            "energy": float(energy[0]),
+            **self._run_keys(),
             "final_centroid": [float(x) for x in d["centroid_xyz"][-1]],
             "final_centroid_surface": [float(x) for x in d["centroid_surface"][-1]],
             "timings": {k: round(v, 6) for k, v in self.timings.items()},
