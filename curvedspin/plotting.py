@@ -31,20 +31,33 @@ def face_values(node_values: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return np.asarray(node_values)[np.asarray(faces)].mean(axis=1)
 
 
+def _levels_panel(fig, result, title: str, dof: str):
+    """The left panel of a spectrum figure: the computed levels against the exact ones."""
+    ax = fig.add_subplot(1, 2, 1)
+    n = np.arange(len(result.eigenvalues))
+    ax.plot(n, result.eigenvalues, "o", ms=5, label=f"{result.method} (dof {dof})")
+    if result.exact is not None:
+        ax.plot(n, result.exact, "_", ms=14, mew=2, color="k", label="exact")
+    ax.set_xlabel("index n")
+    ax.set_ylabel("E")
+    ax.set_title(title)
+    ax.legend()
+    return ax
+
+
+def _save(plt, fig, path: str | Path) -> None:
+    """Write the figure in the format of the file's suffix, and close it."""
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    fig.savefig(path, format=fmt, dpi=110)
+    plt.close(fig)
+
+
 def plot_spectrum(result, path: str | Path) -> None:
     """Two panels: the computed levels against the exact ones (where known), and |ψ|² of
     the lowest mode on the surface. The format follows the file suffix."""
     plt = _pyplot()
     fig = plt.figure(figsize=(11, 4.8))
-    ax = fig.add_subplot(1, 2, 1)
-    n = np.arange(len(result.eigenvalues))
-    ax.plot(n, result.eigenvalues, "o", ms=5, label=f"{result.method} (dof {result.dof})")
-    if result.exact is not None:
-        ax.plot(n, result.exact, "_", ms=14, mew=2, color="k", label="exact")
-    ax.set_xlabel("index n")
-    ax.set_ylabel("E")
-    ax.set_title(f"{result.surface}, s = {result.spin}")
-    ax.legend()
+    _levels_panel(fig, result, f"{result.surface}, s = {result.spin}", f"{result.dof}")
     ax3 = fig.add_subplot(1, 2, 2, projection="3d")
     xyz = result.xyz
     density = mode_density(result, 0)
@@ -64,9 +77,7 @@ def plot_spectrum(result, path: str | Path) -> None:
     ax3.set_box_aspect(np.ptp(xyz, axis=0) + 1e-12)
     ax3.set_title(f"|ψ|² of the lowest mode, E = {result.eigenvalues[0]:.6g}")
     fig.tight_layout()
-    fmt = Path(path).suffix.lstrip(".") or "png"
-    fig.savefig(path, format=fmt, dpi=110)
-    plt.close(fig)
+    _save(plt, fig, path)
 
 
 def plot_space_spectrum(result, path: str | Path) -> None:
@@ -77,15 +88,7 @@ def plot_space_spectrum(result, path: str | Path) -> None:
     components."""
     plt = _pyplot()
     fig = plt.figure(figsize=(11, 4.8))
-    ax = fig.add_subplot(1, 2, 1)
-    n = np.arange(len(result.eigenvalues))
-    ax.plot(n, result.eigenvalues, "o", ms=5, label=f"{result.method} (dof {result.dof:,})")
-    if result.exact is not None:
-        ax.plot(n, result.exact, "_", ms=14, mew=2, color="k", label="exact")
-    ax.set_xlabel("index n")
-    ax.set_ylabel("E")
-    ax.set_title(f"{result.surface}, j = {result.spin}")
-    ax.legend()
+    _levels_panel(fig, result, f"{result.surface}, j = {result.spin}", f"{result.dof:,}")
     ax2 = fig.add_subplot(1, 2, 2)
     mode = result.multiplets[1].start if len(result.multiplets) > 1 else 0
     shape = tuple(result.info["sample_shape"])
@@ -102,9 +105,7 @@ def plot_space_spectrum(result, path: str | Path) -> None:
     ax2.set_title(f"mode {mode}, E = {result.eigenvalues[mode]:.6g}, "
                   f"{names[2]} = {coords[0, 0, shape[2] // 2, 2]:.3g}")
     fig.tight_layout()
-    fmt = Path(path).suffix.lstrip(".") or "png"
-    fig.savefig(path, format=fmt, dpi=110)
-    plt.close(fig)
+    _save(plt, fig, path)
 
 
 def plot_space_trajectory(traj, path: str | Path) -> None:
@@ -154,6 +155,4 @@ def plot_space_trajectory(traj, path: str | Path) -> None:
     ax.set_title(f"{name}: t = 0 … {traj.t[-1]:g}")
     ax.legend(loc="upper left")
     fig.tight_layout()
-    fmt = Path(path).suffix.lstrip(".") or "png"
-    fig.savefig(path, format=fmt, dpi=110)
-    plt.close(fig)
+    _save(plt, fig, path)
