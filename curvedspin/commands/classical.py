@@ -30,6 +30,7 @@ from .common import (
     add_surface_arguments,
     atomic_write,
     check_output,
+    format_params,
     positive_float,
     real_number,
     save_npz,
@@ -163,8 +164,7 @@ def summary(traj, args: argparse.Namespace, period: float | None) -> dict:
 
 def format_summary(info: dict) -> str:
     """The human-readable report."""
-    pars = ", ".join(f"{k}={v:g}" if not isinstance(v, str) else f"{k}={v}"
-                     for k, v in info["params"].items())
+    pars = format_params(info["params"])
     names = info["coords"]
 
     def point(values: list[float]) -> str:

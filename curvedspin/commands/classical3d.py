@@ -20,7 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from .common import UsageError, atomic_write, save_npz
+from .common import UsageError, atomic_write, format_params, save_npz
 
 
 def run_space(args: argparse.Namespace) -> int:
@@ -93,8 +93,7 @@ def _space(name: str, items: tuple):
 
 def format_space_summary(info: dict) -> str:
     """The human-readable report of a 3D trajectory."""
-    pars = ", ".join(f"{k}={v:g}" if not isinstance(v, str) else f"{k}={v}"
-                     for k, v in info["params"].items())
+    pars = format_params(info["params"])
     names = info["coords"]
     inv = info["invariants"]
 

@@ -25,7 +25,7 @@ from curvedspin.progress import progress  # noqa: F401 — re-exported for the s
 __all__ = ["UsageError", "OutputError", "Parser", "positive_float", "surface_param",
            "check_output", "atomic_write", "save_npz", "progress", "add_surface_arguments",
            "PLOT_FORMATS", "one_line_warnings", "take_default_spin", "note_default_spin",
-           "space_packet_vectors"]
+           "space_packet_vectors", "format_params"]
 
 PLOT_FORMATS = (".png", ".pdf", ".svg")
 MOVIE_FORMATS = (".gif", ".mp4")
@@ -105,6 +105,12 @@ def check_mesh_or_surface(args: argparse.Namespace) -> None:
     """Refuse ``--mesh`` together with ``--surface``/``--param`` (one geometry per run)."""
     if args.mesh is not None and (args.surface != "sphere" or args.param):
         raise UsageError("give either --mesh or --surface/--param, not both")
+
+
+def format_params(params, quote: bool = False) -> str:
+    """``radius=2, phi=0.2*cos(x)``: numbers by ``:g``, formulas as text (``quote``: repr)."""
+    return ", ".join(f"{k}={v:g}" if not isinstance(v, str)
+                     else (f"{k}={v!r}" if quote else f"{k}={v}") for k, v in params.items())
 
 
 def space_packet_vectors(args: argparse.Namespace) -> list[float]:

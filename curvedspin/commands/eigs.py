@@ -29,6 +29,7 @@ from .common import (
     atomic_write,
     check_mesh_or_surface,
     check_output,
+    format_params,
     note_default_spin,
     progress,
     take_default_spin,
@@ -189,8 +190,7 @@ def summary(res) -> dict:
 
 def format_table(res) -> str:
     """The human-readable report: one row per eigenvalue, then unknowns and timings."""
-    pars = ", ".join(f"{k}={v:g}" if not isinstance(v, str) else f"{k}={v}"
-                     for k, v in res.params.items())
+    pars = format_params(res.params)
     if res.info.get("dimension", 2) == 3:
         shape = res.info.get("shape")
         lines = [f"{res.surface} ({pars}), spin j = {res.spin} ({2 * res.spin + 1} "

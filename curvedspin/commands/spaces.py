@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 from collections.abc import Mapping
 
+from .common import format_params
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("spaces", help="list the catalogue of spaces (3D) and surfaces (2D)")
@@ -19,8 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _parameters(params: Mapping[str, float | str]) -> str:
-    return ", ".join(f"{k}={v:g}" if not isinstance(v, str) else f"{k}={v!r}"
-                     for k, v in params.items())
+    return format_params(params, quote=True)
 
 
 def run(args: argparse.Namespace) -> int:

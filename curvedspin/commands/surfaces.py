@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from .common import format_params
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("surfaces", help="list the catalogue of surfaces")
@@ -14,8 +16,7 @@ def run(args: argparse.Namespace) -> int:
     from curvedspin.classical.surfaces import SURFACES
 
     for name, spec in SURFACES.items():
-        pars = ", ".join(f"{k}={v:g}" if not isinstance(v, str) else f"{k}={v!r}"
-                         for k, v in spec.params.items())
+        pars = format_params(spec.params, quote=True)
         print(f"{name}")
         print(f"    coordinates ({', '.join(spec.coords)});  parameters: {pars}")
         print(f"    {spec.summary}")
