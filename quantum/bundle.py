@@ -74,6 +74,10 @@ class DiscreteBundle:
     quaternions : (E, 4) or None — 3D: the SU(2) transports j → i (``angles`` unused).
     cross : :class:`CrossTerms` or None — the cross terms of a non-orthogonal chart.
     boundary : (N,) or None — conductances w_b|ψ_i|² to a Dirichlet face.
+    phases : (E,) or None — the charge's transport phases φ_ij = (q/ħ)∫_j^i A (a magnetic
+        field, :mod:`curvedspin.quantum.fields`): U_ij = e^{i(sρ_ij + φ_ij)}, independent of s.
+    potential : (N,) or None — a scalar potential V_i at the nodes (fields, ordering terms),
+        added to any ``potential`` given to :func:`assemble`.
     """
 
     xyz: np.ndarray
@@ -87,11 +91,17 @@ class DiscreteBundle:
     quaternions: np.ndarray | None = None
     cross: CrossTerms | None = None
     boundary: np.ndarray | None = None
+    phases: np.ndarray | None = None
+    potential: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n, e = len(self.mass), len(self.edges)
         if self.xyz.shape[0] != n or self.weights.shape != (e,) or self.angles.shape != (e,):
             raise InputError("inconsistent bundle arrays")
+        if self.phases is not None and np.shape(self.phases) != (e,):
+            raise InputError("inconsistent bundle arrays (phases)")
+        if self.potential is not None and np.shape(self.potential) != (n,):
+            raise InputError("inconsistent bundle arrays (potential)")
         if np.any(self.mass <= 0):
             raise InputError("node masses must be positive (a vertex with no area)")
 
@@ -123,13 +133,15 @@ class DiscreteBundle:
         if Fraction(spin).denominator == 2 and not self.spinor_ok:
             raise InputError("half-integer spin needs a spin structure, and none could be "
                              "built on this mesh")
-        return phase_transport(spin, self.angles)
+        U = phase_transport(spin, self.angles)
+        return U if self.phases is None else U * np.exp(1j * self.phases)
 
     def regauge(self, alpha: np.ndarray) -> DiscreteBundle:
         """The same bundle with node frames rotated by α_i.
 
         Components change as ψ_i → e^{−isα_i} ψ_i, so ρ_ij → ρ_ij − α_i + α_j and
-        H → P H P* with P = diag(e^{−isα}): spectra are unchanged. In 3D α is (N, 4), the
+        H → P H P* with P = diag(e^{−isα}): spectra are unchanged (the charge's phases are
+        a separate gauge: φ_ij → φ_ij + χ_i − χ_j, :meth:`magnetic_regauge`). In 3D α is (N, 4), the
         SU(2) rotation of each node's frame (ψ_i → D^j(α_i)ψ_i).
         """
         alpha = np.asarray(alpha, dtype=float)
@@ -137,6 +149,14 @@ class DiscreteBundle:
         if self.quaternions is not None:
             return self._regauge_su2(alpha)
         return replace(self, angles=self.angles - alpha[i] + alpha[j])
+
+    def magnetic_regauge(self, chi: np.ndarray) -> DiscreteBundle:
+        """The same bundle in another electromagnetic gauge: A → A + dχ, so ψ_i →
+        e^{iχ_i}ψ_i and φ_ij → φ_ij + χ_i − χ_j (``chi`` (N,), in units of ħ/q)."""
+        chi = np.asarray(chi, dtype=float)
+        i, j = self.edges.T
+        base = np.zeros(len(self.edges)) if self.phases is None else self.phases
+        return replace(self, phases=base + chi[i] - chi[j])
 
     def _regauge_su2(self, g: np.ndarray) -> DiscreteBundle:
         """3D: node frames rotated by the SU(2) elements g_i (N, 4), so components change
@@ -218,7 +238,8 @@ def assemble(bundle: DiscreteBundle, spin: Fraction | float, *, hbar: float = 1.
              ) -> tuple[sps.csr_matrix, sps.csr_matrix]:
     """H and M (complex CSR) of Hψ = E Mψ for spin weight s on the bundle.
 
-    H = (ħ²/2m) L + diag(M_i V_i), M = diag(M_i); Dirichlet nodes are eliminated (ψ = 0).
+    H = (ħ²/2m) L + diag(M_i V_i) (V the bundle's potential plus ``potential``),
+    M = diag(M_i); Dirichlet nodes are eliminated (ψ = 0).
     """
     if not (hbar > 0 and mass > 0):
         raise InputError("hbar and mass must be positive")
@@ -232,8 +253,11 @@ def assemble(bundle: DiscreteBundle, spin: Fraction | float, *, hbar: float = 1.
         L = L + sps.diags(np.repeat(bundle.boundary, dim).astype(complex))
     H = (hbar**2 / (2 * mass)) * L
     mass_diag = np.repeat(bundle.mass, dim)
+    V = bundle.potential
     if potential is not None:
-        H = H + sps.diags(mass_diag * np.repeat(np.asarray(potential, dtype=float), dim))
+        V = np.asarray(potential, dtype=float) + (0.0 if V is None else V)
+    if V is not None:
+        H = H + sps.diags(mass_diag * np.repeat(np.asarray(V, dtype=float), dim))
     M = sps.diags(mass_diag.astype(complex)).tocsr()
     if bundle.dirichlet is not None and bundle.dirichlet.any():
         keep = np.flatnonzero(np.repeat(~bundle.dirichlet, dim))

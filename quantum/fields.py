@@ -1,0 +1,124 @@
+"""External fields and the ordering of the quantum Hamiltonian: one specification for all.
+
+The Hamiltonian of every discretisation becomes
+
+    Ĥ = (1/2m) (−iħD)*(−iħD) + V + V_order,    D = d − i(sω + qA/ħ),
+
+* **Magnetic field.** A charge q in a field B given as a density on the surface (the flux
+  2-form is B θ¹∧θ², the orientation of the frame), dA = B θ¹∧θ². Since dω = K θ¹∧θ²
+  (docs/physics.md), the spin's curvature charge and the electric charge add in one U(1)
+  bundle: the total "field" is sK + qB/ħ. On a closed surface the bundle exists only when
+  q∮B dA/ħ ∈ 2πℤ (Dirac's condition), refused otherwise with the numbers. ``flux = N`` is the
+  uniform field with q∮B dA/ħ = 2πN: Haldane's sphere has monopole strength Q = s + N/2 and
+  levels ħ²[l(l+1) − Q²]/(2mR²), l = |Q|, |Q| + 1, …
+* **Potential** V: a safe formula (:func:`curvedspin.classical.formula.parse_formula`) in the
+  surface's coordinates or in x, y, z of the embedding.
+* **Ordering.** ``laplace`` (Ĥ = (ħ²/2m)D*D, the default), plus ``xi`` ξ adding (ħ²/2m)ξR
+  with R = 2K the scalar curvature of a surface (ξ = 1/4, s = ½: the square of the Dirac
+  operator, Lichnerowicz), or ``dacosta`` adding the thin-layer potential −(ħ²/2m)(H² − K)
+  with H the mean curvature (the mean of the principal curvatures) of the embedding.
+
+Discretisations read a :class:`Fields` and fill the bundle's ``phases`` (the charge's transport
+phases qA/ħ along edges) and ``potential`` (V + V_order at the nodes); the axisymmetric solver
+adds qA_φ/ħ to the azimuthal charge and V + V_order to its blocks.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from curvedspin.classical.errors import InputError
+
+__all__ = ["Fields", "ORDERINGS", "make_fields", "NO_FIELDS"]
+
+ORDERINGS = ("laplace", "dacosta")
+
+
+def _finite(name: str, value: float | None) -> float | None:
+    if value is None:
+        return None
+    try:
+        v = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{name} must be a number, got {value!r}", params=(name,)) from None
+    if not math.isfinite(v):
+        raise InputError(f"{name} must be finite, got {value!r}", params=(name,))
+    return v
+
+
+@dataclass(frozen=True)
+class Fields:
+    """Charge, magnetic field, potential and ordering (module docstring).
+
+    Attributes
+    ----------
+    charge : q (default 1 when a field is given).
+    flux : N, flux quanta of a uniform field (q∮B dA/ħ = 2πN), or None.
+    field : B as a formula in the surface's coordinates (or x, y, z), or None.
+    potential : V as a formula in the surface's coordinates (or x, y, z), or None.
+    ordering : ``laplace`` or ``dacosta``.
+    xi : ξ of the (ħ²/2m)ξR term.
+    """
+
+    charge: float = 1.0
+    flux: float | None = None
+    field: str | None = None
+    potential: str | None = None
+    ordering: str = "laplace"
+    xi: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "charge", _finite("charge", self.charge))
+        object.__setattr__(self, "flux", _finite("flux", self.flux))
+        object.__setattr__(self, "xi", _finite("xi", self.xi))
+        if self.ordering not in ORDERINGS:
+            raise InputError(f"unknown ordering {self.ordering!r}: choose one of "
+                             f"{', '.join(ORDERINGS)}", params=("ordering",))
+        if self.flux is not None and self.field is not None:
+            raise InputError("give either a uniform flux or a field formula, not both",
+                             params=("flux", "field"))
+        for name in ("field", "potential"):
+            text = getattr(self, name)
+            if text is not None and (not isinstance(text, str) or not text.strip()):
+                raise InputError(f"the {name} formula must be a non-empty string",
+                                 params=(name,))
+
+    @property
+    def magnetic(self) -> bool:
+        """Whether a magnetic field acts (a nonzero charge in a flux or a field)."""
+        return self.charge != 0 and (self.flux not in (None, 0.0) or self.field is not None)
+
+    @property
+    def scalar(self) -> bool:
+        """Whether a scalar term acts (a potential, ξR or the da Costa term)."""
+        return self.potential is not None or self.xi != 0 or self.ordering == "dacosta"
+
+    @property
+    def trivial(self) -> bool:
+        """True for the plain Ĥ = (ħ²/2m)D*D."""
+        return not (self.magnetic or self.scalar)
+
+    def to_dict(self) -> dict:
+        """The JSON record (keys: charge, flux, field, potential, ordering, xi)."""
+        return {"charge": self.charge, "flux": self.flux, "field": self.field,
+                "potential": self.potential, "ordering": self.ordering, "xi": self.xi}
+
+
+NO_FIELDS = Fields()
+
+
+def make_fields(fields: Fields | Mapping | None = None, **kwargs) -> Fields:
+    """A :class:`Fields` from an instance, a mapping of its attributes, or keywords
+    (None values are dropped, so CLI defaults pass through)."""
+    if isinstance(fields, Fields) and not kwargs:
+        return fields
+    data = {} if fields is None else (dict(fields.to_dict()) if isinstance(fields, Fields)
+                                      else dict(fields))
+    data.update({k: v for k, v in kwargs.items() if v is not None})
+    unknown = set(data) - {"charge", "flux", "field", "potential", "ordering", "xi"}
+    if unknown:
+        raise InputError(f"unknown field setting(s): {', '.join(sorted(unknown))}")
+    data = {k: v for k, v in data.items() if v is not None}
+    return Fields(**data)
