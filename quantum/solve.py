@@ -25,6 +25,7 @@ from curvedspin.classical.surfaces import make_surface, resolve_params, surface_
 from .discretisations import METHODS, default_resolution, discretise
 from .discretisations.axisym import axisym_spectrum, is_axisymmetric
 from .exact import flat_torus_eigenvalues, sphere_eigenvalues
+from .fields import Fields, make_fields
 from .memory import check_fits
 from .spectrum import DENSE_LIMIT, Multiplet, group_multiplets, lowest_eigenpairs
 from .spin import parse_spin
@@ -108,7 +109,8 @@ class SpectrumResult:
         dof, eigenvalues, exact, multiplets [{energy, multiplicity}], timings,
         spin_structure, dimension`` (2 or 3), plus ``euler_characteristic,
         total_holonomy`` (mesh), ``m`` (axisym), or ``space``, ``shape`` and
-        ``reduced_axes`` (a 3D space; ``surface`` holds its name too)."""
+        ``reduced_axes`` (a 3D space; ``surface`` holds its name too); on surfaces also
+        ``charge, flux, field, potential, ordering, xi`` (:class:`~.fields.Fields`)."""
         info = self.info
         return {
             "surface": self.surface, "params": self.params, "spin": str(self.spin),
@@ -124,6 +126,7 @@ class SpectrumResult:
             **{key: info[key] for key in ("euler_characteristic", "total_holonomy")
                if key in info},
             **({"m": [float(x) for x in info["m"]]} if "m" in info else {}),
+            **info.get("fields", {}),
             **{key: list(info[key]) for key in ("shape", "reduced_axes") if key in info
                and info.get("dimension", 2) == 3},
         }
@@ -187,8 +190,9 @@ def solve_spectrum(surface: str | Manifold | RevolutionProfile = "sphere", *,
                    mass: float = 1.0, spin_structure: str | None = None,
                    mesh: str | Path | None = None,
                    group_rtol: float | None = None, solver: str = "auto",
-                   memory_report=None, threads: int | None = None) -> SpectrumResult:
-    """The k lowest levels of Ĥ = (ħ²/2m) D*D for spin weight s.
+                   memory_report=None, threads: int | None = None,
+                   fields: Fields | Mapping | None = None) -> SpectrumResult:
+    """The k lowest levels of Ĥ = (ħ²/2m) D*D (+ fields and ordering terms) for spin s.
 
     ``surface`` is a catalogue name (parameters in ``params``), a Manifold, or a numeric
     RevolutionProfile (axisym only); ``mesh`` a triangle mesh file instead (OBJ, OFF, PLY,
@@ -201,9 +205,15 @@ def solve_spectrum(surface: str | Manifold | RevolutionProfile = "sphere", *,
     dense, slepc: see :mod:`curvedspin.quantum.spectrum`); ``memory_report``, a callable, receives a
     one-line memory estimate before a large solve (see
     :func:`curvedspin.quantum.memory.check_fits`); ``threads``, the block Lanczos threads
-    (default :func:`curvedspin.quantum.threads.thread_budget`).
+    (default :func:`curvedspin.quantum.threads.thread_budget`). ``fields``
+    (:class:`~curvedspin.quantum.fields.Fields` or a mapping of its attributes): a charge in a
+    magnetic flux or field, a potential, and the ordering terms (ξR, da Costa); D becomes
+    d − i(sω + qA/ħ). ``exact`` is filled where a reference exists: Haldane's sphere (uniform
+    flux), ξR on the sphere (the squared Dirac spectrum at s = ½, ξ = ¼), Landau levels on a
+    flat torus.
     """
     s = parse_spin(spin)
+    fields = make_fields(fields)
     k = _check_positive_int("k", k)
     if resolution is not None:
         resolution = _check_positive_int("resolution", resolution)
@@ -226,21 +236,54 @@ def solve_spectrum(surface: str | Manifold | RevolutionProfile = "sphere", *,
             manifold = make_surface(surface, values)
     meth = resolve_method(method, manifold)
     if meth == "axisym":
-        res = _solve_axisym(manifold, s, k, resolution, hbar, mass, spin_structure, t0)
+        res = _solve_axisym(manifold, s, k, resolution, hbar, mass, spin_structure, t0,
+                            fields)
     else:
         res = _solve_bundle(manifold, mesh, meth, s, k, resolution, hbar, mass,
-                            spin_structure, t0, solver, memory_report, threads)
+                            spin_structure, t0, solver, memory_report, threads, fields)
     res.surface, res.params = name, values
     rtol = GROUP_RTOL[meth] if group_rtol is None else group_rtol
     res.multiplets = group_multiplets(res.eigenvalues, rtol)
-    if name == "sphere" and mesh is None:
-        res.exact, res.exact_l = sphere_eigenvalues(s, k, radius=values["radius"],
-                                                    hbar=hbar, mass=mass)
-    elif name == "graph" and mesh is None and _is_flat_graph(values["h"]):
-        res.exact = flat_torus_eigenvalues(s, k, Lx=values["Lx"], Ly=values["Ly"],
-                                           spin_structure=res.info.get("spin_structure", "pp"),
-                                           hbar=hbar, mass=mass)
+    res.info["fields"] = fields.to_dict()
+    if mesh is None:
+        res.exact, res.exact_l = _exact_levels(name, values, s, k, hbar, mass, fields,
+                                               res.info.get("spin_structure", "pp"))
     return res
+
+
+def _exact_levels(name: str, values: Mapping, s: Fraction, k: int, hbar: float,
+                  mass: float, fields: Fields, spin_structure: str
+                  ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The exact levels (and angular numbers l) where a closed form is known, else None.
+
+    Sphere: l(l+1) − s² (Bochner), with a uniform flux Haldane's l(l+1) − Q², Q = s + N/2;
+    ξR shifts every level by ħ²ξ·2/(2mR²); da Costa vanishes (H² = K). Flat graph: the
+    flat-torus levels, or with a uniform flux the Landau levels ħω_c(n + ½), each N-fold
+    (neither ξR nor da Costa acts: K = H = 0). A potential or a field formula: none.
+    """
+    if fields.potential is not None or fields.field is not None:
+        return None, None
+    flux = fields.flux if fields.magnetic else None
+    if name == "sphere":
+        R = float(values["radius"])
+        if flux is None:
+            E, l = sphere_eigenvalues(s, k, radius=R, hbar=hbar, mass=mass)
+        else:
+            from .exact import haldane_sphere_eigenvalues
+
+            E, l = haldane_sphere_eigenvalues(s, flux, k, radius=R, hbar=hbar, mass=mass,
+                                              charge=fields.charge)
+        return E + hbar**2 * fields.xi * 2 / (2 * mass * R**2), l
+    if name == "graph" and _is_flat_graph(values["h"]):
+        if flux is None:
+            return flat_torus_eigenvalues(s, k, Lx=values["Lx"], Ly=values["Ly"],
+                                          spin_structure=spin_structure,
+                                          hbar=hbar, mass=mass), None
+        from .exact import landau_torus_eigenvalues
+
+        return landau_torus_eigenvalues(flux, k, Lx=values["Lx"], Ly=values["Ly"],
+                                        hbar=hbar, mass=mass, charge=fields.charge), None
+    return None, None
 
 
 def _is_flat_graph(height: str) -> bool:
@@ -257,7 +300,8 @@ def _is_flat_graph(height: str) -> bool:
 def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: str,
                   s: Fraction, k: int, resolution: int | None, hbar: float, mass: float,
                   spin_structure: str | None, t0: float, solver: str = "auto",
-                  memory_report=None, threads: int | None = None) -> SpectrumResult:
+                  memory_report=None, threads: int | None = None,
+                  fields: Fields | None = None) -> SpectrumResult:
     from .bundle import assemble
     from .discretisations.mesh import mesh_bundle, total_holonomy
 
@@ -278,12 +322,13 @@ def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: st
         timings["read_s"] = time.perf_counter() - tr
         check_fits(None, "mesh", None, k, dof=surface_mesh.n_vertices, spin=s,
                    report=memory_report)
-        bundle = mesh_bundle(surface_mesh)
+        bundle = mesh_bundle(surface_mesh, **_field_args(fields, hbar, mass))
         res = None
     else:
         res = default_resolution(manifold, method) if resolution is None else resolution
         check_fits(manifold, method, res, k, spin=s, report=memory_report)
-        bundle = discretise(manifold, method, res, spin_structure)
+        bundle = discretise(manifold, method, res, spin_structure,
+                            **_field_args(fields, hbar, mass))
     if method == "mesh":
         info["euler_characteristic"] = bundle.info["euler_characteristic"]
         info["total_holonomy"] = total_holonomy(bundle)
@@ -321,6 +366,13 @@ def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: st
     )
 
 
+def _field_args(fields: Fields | None, hbar: float, mass: float) -> dict:
+    """The discretisations' field keywords (none for the plain Hamiltonian)."""
+    if fields is None or fields.trivial:
+        return {}
+    return {"fields": fields, "hbar": hbar, "mass": mass}
+
+
 def _drawable_faces(bundle: DiscreteBundle) -> np.ndarray | None:
     """The faces to draw the nodes with: none where Dirichlet nodes were dropped, and on a
     mesh developed across seams (a periodic height field) only the faces that do not cross
@@ -334,10 +386,12 @@ def _drawable_faces(bundle: DiscreteBundle) -> np.ndarray | None:
 
 def _solve_axisym(manifold: Manifold | RevolutionProfile, s: Fraction, k: int,
                   resolution: int | None, hbar: float, mass: float,
-                  spin_structure: str | None, t0: float) -> SpectrumResult:
+                  spin_structure: str | None, t0: float,
+                  fields: Fields | None = None) -> SpectrumResult:
     t1 = time.perf_counter()
     ax = axisym_spectrum(manifold, s, k, hbar=hbar, mass=mass, resolution=resolution,
-                         spin_structure=spin_structure or "pp")
+                         spin_structure=spin_structure or "pp",
+                         **({} if fields is None or fields.trivial else {"fields": fields}))
     t2 = time.perf_counter()
     # eigenfunctions on a (t, φ) grid of cell centres, with their quadrature areas; ψ is
     # f(t)e^{imφ}, so the basis is evaluated on the nt values of t only (evaluate_grid)

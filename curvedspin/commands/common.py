@@ -25,7 +25,7 @@ from curvedspin.progress import progress  # noqa: F401 — re-exported for the s
 __all__ = ["UsageError", "OutputError", "Parser", "positive_float", "surface_param",
            "check_output", "atomic_write", "save_npz", "progress", "add_surface_arguments",
            "PLOT_FORMATS", "one_line_warnings", "take_default_spin", "note_default_spin",
-           "space_packet_vectors", "format_params"]
+           "space_packet_vectors", "format_params", "add_field_arguments", "fields_from_args"]
 
 PLOT_FORMATS = (".png", ".pdf", ".svg")
 MOVIE_FORMATS = (".gif", ".mp4")
@@ -99,6 +99,39 @@ def add_units_arguments(parser: argparse.ArgumentParser) -> None:
     """``--hbar`` and ``--mass`` (both default 1: the conventions' natural units)."""
     parser.add_argument("--hbar", type=positive_float, default=1.0, help="ħ (default 1)")
     parser.add_argument("--mass", type=positive_float, default=1.0, help="m (default 1)")
+
+
+def add_field_arguments(parser: argparse.ArgumentParser, *, ordering: bool = True) -> None:
+    """``--charge``, ``--flux``, ``--field``, ``--potential`` and (``ordering``) ``--ordering``,
+    ``--xi``: the external fields and the ordering of Ĥ (:mod:`curvedspin.quantum.fields`)."""
+    g = parser.add_argument_group("fields and ordering")
+    g.add_argument("--charge", type=real_number, default=None, metavar="Q",
+                   help="electric charge q of the particle (default 1 when a field is given)")
+    g.add_argument("--flux", type=real_number, default=None, metavar="N",
+                   help="a uniform magnetic field of N flux quanta (q∮B dA = 2πħN; an integer "
+                   "on a closed surface)")
+    g.add_argument("--field", default=None, metavar="FORMULA",
+                   help="the magnetic field density B, a formula in the surface's coordinates "
+                   "(or x, y, z)")
+    g.add_argument("--potential", default=None, metavar="FORMULA",
+                   help="a scalar potential V, a formula in the surface's coordinates "
+                   "(or x, y, z)")
+    if ordering:
+        g.add_argument("--ordering", default=None, metavar="{laplace,dacosta}",
+                       help="laplace: (ħ²/2m)D*D (default); dacosta: adds the thin-layer "
+                       "potential −(ħ²/2m)(H² − K)")
+        g.add_argument("--xi", type=real_number, default=None, metavar="XI",
+                       help="adds (ħ²/2m)·ξR, R = 2K the scalar curvature (ξ = 1/4 at spin "
+                       "1/2: the squared Dirac operator)")
+
+
+def fields_from_args(args: argparse.Namespace):
+    """The :class:`~curvedspin.quantum.fields.Fields` of the parsed flags (validated)."""
+    from curvedspin.quantum.fields import make_fields
+
+    return make_fields(charge=args.charge, flux=args.flux, field=args.field,
+                       potential=args.potential, ordering=getattr(args, "ordering", None),
+                       xi=getattr(args, "xi", None))
 
 
 def check_mesh_or_surface(args: argparse.Namespace) -> None:

@@ -23,12 +23,14 @@ from pathlib import Path
 from .common import (
     PLOT_FORMATS,
     UsageError,
+    add_field_arguments,
     add_spin_structure_argument,
     add_surface_arguments,
     add_units_arguments,
     atomic_write,
     check_mesh_or_surface,
     check_output,
+    fields_from_args,
     format_params,
     note_default_spin,
     progress,
@@ -77,6 +79,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--extrapolate", type=int, nargs="?", const=3, default=None,
                    metavar="RUNGS", help="Richardson-extrapolate the multiplets over RUNGS "
                    "resolutions ending at --resolution, each halving h (default 3)")
+    add_field_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -103,7 +106,10 @@ def run(args: argparse.Namespace) -> int:
                          "letters (pp, pa, ap, aa)")
     spin_defaulted = take_default_spin(args, DEFAULT_SPIN)
     label = args.mesh.name if args.mesh is not None else args.surface
+    fields = fields_from_args(args)
     if args.extrapolate is not None:
+        if not fields.trivial:
+            raise UsageError("--extrapolate does not take fields or orderings yet")
         from .extrapolate import run_extrapolation
 
         return run_extrapolation(args, spin_defaulted)
@@ -113,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
                              hbar=args.hbar, mass=args.mass,
                              spin_structure=args.spin_structure, mesh=args.mesh,
                              solver=args.solver, threads=args.threads,
-                             memory_report=None if args.quiet else _report)
+                             memory_report=None if args.quiet else _report, fields=fields)
         bar.update()
     from curvedspin.plotting import plot_spectrum
 
@@ -133,6 +139,8 @@ def run_space(args: argparse.Namespace) -> int:
         args.surface = args.space
         return run_extrapolation(args, take_default_spin(args, DEFAULT_SPIN))
     spin_defaulted = take_default_spin(args, DEFAULT_SPIN)
+    if not fields_from_args(args).trivial:
+        raise UsageError("fields and orderings apply to surfaces; a 3D space takes none yet")
     with progress(1, args.quiet, f"{args.space}: eigenpairs") as bar:
         res = solve_space(args.space, params=dict(args.param), spin=args.spin,
                           method=args.method, resolution=args.resolution, k=args.k,
