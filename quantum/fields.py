@@ -29,9 +29,11 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+import numpy as np
+
 from curvedspin.classical.errors import InputError
 
-__all__ = ["Fields", "ORDERINGS", "make_fields", "NO_FIELDS"]
+__all__ = ["Fields", "ORDERINGS", "make_fields", "NO_FIELDS", "evaluate_formula"]
 
 ORDERINGS = ("laplace", "dacosta")
 
@@ -122,3 +124,35 @@ def make_fields(fields: Fields | Mapping | None = None, **kwargs) -> Fields:
         raise InputError(f"unknown field setting(s): {', '.join(sorted(unknown))}")
     data = {k: v for k, v in data.items() if v is not None}
     return Fields(**data)
+
+
+def evaluate_formula(text: str, values: Mapping[str, np.ndarray], what: str = "potential"
+                     ) -> np.ndarray:
+    """The safe formula ``text`` at points: ``values`` maps each allowed variable name
+    (coordinates, x, y, z, …) to an array of the points' values. Refuses (InputError, one
+    line) an unknown name and a value that is not finite at some point, naming the point."""
+    import sympy as sp
+
+    from curvedspin.classical.formula import parse_formula
+
+    names = list(values)
+    symbols = [sp.Symbol(n, real=True) for n in names]
+    expr = parse_formula(text, symbols)
+    f = sp.lambdify(symbols, expr, modules="numpy")
+    arrays = [np.asarray(values[n], dtype=float) for n in names]
+    shape = np.broadcast_shapes(*(a.shape for a in arrays)) if arrays else ()
+    with np.errstate(all="ignore"):
+        try:
+            out = np.asarray(f(*arrays), dtype=complex)
+        except (OverflowError, ZeroDivisionError, ValueError, TypeError) as exc:
+            raise InputError(f"the {what} {text!r} cannot be evaluated ({exc})",
+                             params=(what,)) from None
+    out = np.broadcast_to(out, shape).copy()
+    bad = ~np.isfinite(out) | (np.abs(out.imag) > 1e-12 * np.maximum(1.0, np.abs(out.real)))
+    if np.any(bad):
+        k = int(np.flatnonzero(bad.ravel())[0])
+        at = ", ".join(f"{n}={np.broadcast_to(a, shape).ravel()[k]:.6g}"
+                       for n, a in zip(names, arrays, strict=True))
+        raise InputError(f"the {what} {text!r} is not a finite real number at {at}",
+                         params=(what,))
+    return np.ascontiguousarray(out.real, dtype=float)

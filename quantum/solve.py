@@ -350,8 +350,13 @@ def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: st
     # Weyl's law, N(E) ≈ m·A·E/(2πħ²): the mean level spacing that lets the solver shift
     # into the spectrum (checked there by the factorisation's inertia)
     spacing = 2 * math.pi * hbar**2 / (mass * float(np.sum(bundle.mass[free])))
-    w, v = lowest_eigenpairs(H, M, k, solver=solver, coords=bundle.xyz[free],
-                             level_spacing=spacing, threads=threads, info=solve_info)
+    # the solvers' shifts assume a spectrum starting near 0 (H = (ħ²/2m)L is PSD); with a
+    # potential, H − V_min·M is PSD again, and V_min comes back on the levels
+    floor = 0.0 if bundle.potential is None else float(np.min(bundle.potential[free]))
+    w, v = lowest_eigenpairs(H - floor * M if floor else H, M, k, solver=solver,
+                             coords=bundle.xyz[free], level_spacing=spacing,
+                             threads=threads, info=solve_info)
+    w = w + floor
     t2 = time.perf_counter()
     for key in ("factor_s", "iterate_s", "rayleigh_ritz_s"):
         if key in solve_info:

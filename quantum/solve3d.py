@@ -93,8 +93,9 @@ def solve_space(space: str = "s3", *, params: Mapping[str, str | float] | None =
                 resolution: int | None = None, k: int = 20, hbar: float = 1.0,
                 mass: float = 1.0, spin_structure: str | None = None,
                 solver: str = "auto", threads: int | None = None,
-                memory_report: Callable[[str], None] | None = None) -> SpectrumResult:
-    """The k lowest levels of Ĥ = (ħ²/2m) ∇*∇ for spin j on a 3D catalogue space.
+                memory_report: Callable[[str], None] | None = None,
+                fields=None) -> SpectrumResult:
+    """The k lowest levels of Ĥ = (ħ²/2m) ∇*∇ (+ V + (ħ²/2m)ξR) for spin j on a 3D space.
 
     Parameters
     ----------
@@ -115,7 +116,22 @@ def solve_space(space: str = "s3", *, params: Mapping[str, str | float] | None =
         :func:`curvedspin.classical.spaces.space_spin_structures`); default all 'p'.
     solver, threads, memory_report
         As :func:`curvedspin.quantum.solve.solve_spectrum` (the sparse path only).
+    fields
+        :class:`~curvedspin.quantum.fields.Fields` (or a mapping): in 3D a ``potential``
+        (a formula in the space's coordinates; grid method, whose Bloch reduction it
+        turns off) and ``xi`` (ħ²/2m)ξR, R the scalar curvature (a constant shift on the
+        homogeneous spaces, every method; node values on the grid otherwise). A magnetic
+        field and the da Costa term (which needs an embedded surface) are refused.
     """
+    from .fields import make_fields
+
+    fields = make_fields(fields)
+    if fields.magnetic:
+        raise InputError("3D spaces take no magnetic field here (its flux is a 2-form on a "
+                         "surface); they take a potential and xi", params=("flux", "field"))
+    if fields.ordering == "dacosta":
+        raise InputError("the da Costa term needs a surface embedded in R³; a 3D space "
+                         "takes the ordering laplace (with xi)", params=("ordering",))
     from curvedspin.classical.spaces import resolve_space_params
 
     j = parse_spin(spin)
@@ -147,21 +163,85 @@ def solve_space(space: str = "s3", *, params: Mapping[str, str | float] | None =
         if resolution is not None:
             raise InputError("resolution does not apply to the spectral method",
                              params=("resolution",))
+        if fields.potential is not None:
+            raise InputError("the spectral basis takes no potential: use method grid",
+                             params=("method", "potential"))
         res = _solve_spectral(space, values, j, k, spin_structure, scale)
+        shift = _xi_shift(space, values, fields, res.info["sample_coords"], scale)
+        res.eigenvalues = res.eigenvalues + shift
+        res.exact = res.exact + shift
     else:
         manifold = _space(space, tuple(sorted(values.items())))
         res = _solve_grid(manifold, j, k, resolution, spin_structure, scale, solver,
-                          threads, memory_report)
+                          threads, memory_report, _node_terms(space, fields, scale))
         from curvedspin.classical.spaces import SPACES
 
         res.xyz = _points(space, values, res.info["sample_coords"])
         res.info["coordinates"] = SPACES[space].coords
         exact = _exact(space, values, j, k, spin_structure)
-        res.exact = None if exact is None else scale * exact
+        shift = res.info.pop("xi_shift", None)
+        res.exact = None if exact is None or shift is None else scale * exact + shift
+    res.info["fields"] = fields.to_dict()
     res.surface, res.params = space, values
     res.multiplets = group_multiplets(res.eigenvalues, GROUP_RTOL_3D[method])
     res.timings["total_s"] = time.perf_counter() - t0
     return res
+
+
+def _scalar_curvature(manifold, coords: np.ndarray) -> np.ndarray:
+    """R = Σ_ab R_abab at chart points (N, 3)."""
+    import sympy as sp
+
+    f = sp.lambdify(manifold.coords, manifold.scalar_curvature, "numpy")
+    c = np.asarray(coords, float)
+    return np.broadcast_to(np.asarray(f(*c.T), float), (len(c),)).copy()
+
+
+def _constant(values: np.ndarray) -> float | None:
+    """The common value of an array constant to 1e-10 relative (None otherwise)."""
+    top = float(np.max(np.abs(values))) if len(values) else 0.0
+    spread = float(np.ptp(values)) if len(values) else 0.0
+    return float(np.mean(values)) if spread <= 1e-10 * max(1.0, top) else None
+
+
+def _xi_shift(space: str, values: dict, fields, coords: np.ndarray, scale: float) -> float:
+    """(ħ²/2m)ξR on a space whose scalar curvature is constant (checked at the points)."""
+    if fields.xi == 0:
+        return 0.0
+    R = _constant(_scalar_curvature(_space(space, tuple(sorted(values.items()))), coords))
+    if R is None:
+        raise InputError(f"the scalar curvature of {space} is not constant: xi needs the "
+                         "grid method here", params=("method", "xi"))
+    return scale * fields.xi * R
+
+
+def _node_terms(space: str, fields, scale: float):
+    """None for the plain Laplacian, else a function of (manifold, node coordinates)
+    returning (V_i at the nodes or None, the constant shift or None)."""
+    if fields.potential is None and fields.xi == 0:
+        return None
+
+    def terms(manifold, coords: np.ndarray):
+        from curvedspin.classical.spaces import SPACES
+
+        from .fields import evaluate_formula
+
+        V = np.zeros(len(coords))
+        shift = 0.0
+        if fields.xi != 0:
+            R = _scalar_curvature(manifold, coords)
+            c = _constant(R)
+            V = V + scale * fields.xi * R
+            shift = None if c is None else scale * fields.xi * c
+        if fields.potential is not None:
+            names = SPACES[space].coords
+            V = V + evaluate_formula(fields.potential,
+                                     dict(zip(names, np.asarray(coords, float).T,
+                                              strict=True)))
+            shift = None
+        return V, shift
+
+    return terms
 
 
 def _space(name: str, items: tuple):
@@ -216,7 +296,7 @@ def _solve_spectral(space: str, values: dict, j: Fraction, k: int,
 
 def _solve_grid(manifold, j: Fraction, k: int, n: int | None, spin_structure: str | None,
                 scale: float, solver: str, threads: int | None,
-                memory_report: Callable[[str], None] | None) -> SpectrumResult:
+                memory_report: Callable[[str], None] | None, terms=None) -> SpectrumResult:
     from .discretisations.grid3d import chart_axes
     from .discretisations.grid3d_bloch import (
         bloch_operator,
@@ -226,7 +306,13 @@ def _solve_grid(manifold, j: Fraction, k: int, n: int | None, spin_structure: st
     )
 
     t0 = time.perf_counter()
+    # a potential (or a varying curvature term) breaks the translation invariance the
+    # Bloch reduction rests on; a constant ξR is added to the levels instead
     reduced = _probe_invariance(manifold, spin_structure)
+    if terms is not None and reduced:
+        coarse = chart_axes(manifold, grid3d_shape(manifold, 6), spin_structure)
+        if terms(manifold, _all_centres(coarse))[1] is None:
+            reduced = ()
     if n is None:
         n = DEFAULT_RESOLUTION_3D if reduced else DEFAULT_RESOLUTION_SPARSE
     shape = grid3d_shape(manifold, n)
@@ -249,9 +335,16 @@ def _solve_grid(manifold, j: Fraction, k: int, n: int | None, spin_structure: st
             t2 = time.perf_counter()
         info.update(blocks_solved=bs.blocks_solved, blocks=bs.info["blocks"],
                     positivity_margin=op.grid.margin)
+        info.setdefault("xi_shift", 0.0)
         vectors = BlochVectors(op, bs)
         coords = _all_centres(axes)
         E = scale * bs.eigenvalues
+        if terms is not None:
+            shift = terms(manifold, coords)[1]
+            if shift is None:
+                raise RuntimeError("a varying term on a Bloch-reduced grid (a bug)")
+            E = E + shift
+            info["xi_shift"] = shift
         info["bloch"] = bs.bloch
         mass = _full_mass(op.grid, axes, reduced)
     else:
@@ -269,14 +362,24 @@ def _solve_grid(manifold, j: Fraction, k: int, n: int | None, spin_structure: st
                                    f"the {limit / 2**30:.1f} GiB available: lower the "
                                    "resolution or k", params=("resolution", "k"))
         bundle = grid3d_bundle(manifold, axes)
-        H, M = assemble(bundle, j, mass=0.5)      # H = L: scaled below
+        potential = None
+        if terms is not None:
+            V, info["xi_shift"] = terms(manifold, bundle.xyz)
+            potential = V / scale           # H is assembled as L and scaled below
+        else:
+            info["xi_shift"] = 0.0
+        H, M = assemble(bundle, j, mass=0.5, potential=potential)      # H = L: scaled below
         if k > H.shape[0]:
             raise InputError(f"k = {k} exceeds the {H.shape[0]} unknowns of this grid",
                              params=("k",))
         t1 = time.perf_counter()
         solve_info: dict = {}
-        w, v = lowest_eigenpairs(H, M, k, solver=solver, threads=threads,
-                                 coords=np.repeat(bundle.xyz, dim, axis=0), info=solve_info)
+        # the solvers assume a PSD H (spectrum from 0): shift by the potential's minimum
+        floor = 0.0 if potential is None else float(np.min(potential))
+        w, v = lowest_eigenpairs(H - floor * M if floor else H, M, k, solver=solver,
+                                 threads=threads, coords=np.repeat(bundle.xyz, dim, axis=0),
+                                 info=solve_info)
+        w = w + floor
         t2 = time.perf_counter()
         info["solver"] = {key: val for key, val in solve_info.items()
                           if not key.endswith("_s")}

@@ -136,17 +136,18 @@ def run_space(args: argparse.Namespace) -> int:
     if args.extrapolate is not None:
         from .extrapolate import run_extrapolation
 
+        if not fields_from_args(args).trivial:
+            raise UsageError("--extrapolate does not take fields or orderings yet")
         args.surface = args.space
         return run_extrapolation(args, take_default_spin(args, DEFAULT_SPIN))
     spin_defaulted = take_default_spin(args, DEFAULT_SPIN)
-    if not fields_from_args(args).trivial:
-        raise UsageError("fields and orderings apply to surfaces; a 3D space takes none yet")
     with progress(1, args.quiet, f"{args.space}: eigenpairs") as bar:
         res = solve_space(args.space, params=dict(args.param), spin=args.spin,
                           method=args.method, resolution=args.resolution, k=args.k,
                           hbar=args.hbar, mass=args.mass, spin_structure=args.spin_structure,
                           solver=args.solver, threads=args.threads,
-                          memory_report=None if args.quiet else _report)
+                          memory_report=None if args.quiet else _report,
+                          fields=fields_from_args(args))
         bar.update()
     if args.out is not None:
         _check_output_size(res, args.quiet)
