@@ -87,13 +87,15 @@ class EvolutionResult(RecordedRun):
     data: dict
     title: str = ""
     timings: dict[str, float] = field(default_factory=dict)
+    fields: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        """The JSON summary ``curvedspin evolve --json`` prints (its keys are a contract)."""
+        """The JSON summary ``curvedspin evolve --json`` prints (its keys are a contract;
+        ``charge, flux, field, potential, ordering, xi`` record the fields)."""
         d = self.data
         return {
             "surface": self.surface, "params": self.params, "spin": str(self.spin),
-            **self._run_keys(),
+            **self._run_keys(), **self.fields,
             "final_centroid": [float(x) for x in d["centroid_xyz"][-1]],
             "final_centroid_surface": [float(x) for x in d["centroid_surface"][-1]],
             "timings": {k: round(v, 6) for k, v in self.timings.items()},
@@ -117,7 +119,8 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
                   snapshots: int = 5, method: str = "auto", resolution: int | None = None,
                   propagator: str = "cn", spin_structure: str | None = None,
                   hbar: float = 1.0, mass: float = 1.0, quiet: bool = True,
-                  progress: ProgressCallback | None = None) -> EvolutionResult:
+                  progress: ProgressCallback | None = None,
+                  fields=None) -> EvolutionResult:
     """Evolve a Gaussian packet |ψ|² ∝ exp(−d²/(2Δ²)) with kinetic momentum ħk.
 
     Parameters
@@ -140,6 +143,10 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
     hbar, mass, quiet, progress
         Units; ``progress`` receives the fraction done (:mod:`curvedspin.progress`), and
         without it a terminal bar is drawn unless ``quiet``.
+    fields
+        :class:`~curvedspin.quantum.fields.Fields` (or a mapping): a charge in a magnetic
+        field, a potential, the ordering terms. The packet is built in the radial gauge of
+        the charge's connection, so its kinetic momentum is ħk in any field.
     """
     import numpy as np
 
@@ -154,8 +161,11 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
         raise InputError(f"width must be positive, got {width:g}")
     if snapshots < 0:
         raise InputError(f"snapshots must be ≥ 0, got {snapshots}")
+    from .fields import make_fields
+
     check_times(t_end, dt, samples)
     s = parse_spin(spin)
+    fields = make_fields(fields)
     if mesh is not None:
         manifold, name, values = None, Path(mesh).name, {}
         if len(at) != 3:
@@ -176,18 +186,18 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
     out = run(manifold, mesh, s, tuple(at), heading, wavenumber, width, times, snaps,
               method=method, resolution=resolution, propagator=propagator, dt=dt,
               spin_structure=spin_structure, hbar=hbar, mass=mass, quiet=quiet, name=name,
-              progress=progress)
+              progress=progress, fields=fields)
     out["timings"]["total_s"] = time.perf_counter() - t0
     return EvolutionResult(surface=name, params=values, spin=s, method=out["method"],
                            propagator=propagator, resolution=out["resolution"],
                            dof=int(out["dof"]), t_end=float(t_end), samples=int(samples),
                            dt=out["dt"], data=out["data"], title=out["title"],
-                           timings=out["timings"])
+                           timings=out["timings"], fields=fields.to_dict())
 
 
 def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, snaps, *,
                 method, resolution, propagator, dt, spin_structure, hbar, mass, quiet,
-                name, progress=None) -> dict:
+                name, progress=None, fields=None) -> dict:
     import numpy as np
 
     from .bundle import assemble
@@ -198,11 +208,13 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
     from .packets import gaussian_packet
 
     t0 = time.perf_counter()
+    field_args = ({} if fields is None or fields.trivial
+                  else {"fields": fields, "hbar": hbar, "mass": mass})
 
     def build(meth: str):
         icosphere = meth == "mesh" and manifold.name in ("sphere", "spheroid")
         return discretise(manifold, meth, resolution or (5 if icosphere else 64),
-                          spin_structure)
+                          spin_structure, **field_args)
 
     if manifold is None:
         from .discretisations.mesh import mesh_bundle
@@ -216,7 +228,7 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
             raise InputError("spin_structure applies to catalogue surfaces; a mesh file "
                              "gets the spin structure of its dual spanning tree")
         meth = "mesh"
-        bundle = mesh_bundle(read_mesh(mesh))
+        bundle = mesh_bundle(read_mesh(mesh), **field_args)
     else:
         meth = "grid" if method == "auto" else method
         try:
@@ -227,8 +239,13 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
             meth = "mesh"
             bundle = build(meth)
     H, M = assemble(bundle, spin, hbar=hbar, mass=mass)
-    psi = gaussian_packet(bundle, manifold, spin, at, heading, wavenumber, width)
+    psi = gaussian_packet(bundle, manifold, spin, at, heading, wavenumber, width,
+                          fields=fields, hbar=hbar)
     E0 = float(np.real(np.vdot(psi, H @ psi)))
+    # the propagators assume a spectrum from 0 (Chebyshev's interval, Krylov's shift): a
+    # potential's minimum is taken out, e^{−iV_min t/ħ} put back on the recorded states
+    floor = spectrum_floor(bundle)
+    Hp = H - floor * M if floor else H
     coords = bundle.xyz[unknowns(bundle)]       # nested-dissection orderings of the LU
     interval = float(times[1] - times[0])
     t_end = float(times[-1])
@@ -236,15 +253,17 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
         step = dt if dt is not None else min(0.02 * hbar / max(E0, 1e-300), t_end / 100)
         steps = max(1, math.ceil(interval / step - 1e-9))
         dt = interval / steps
-        prop = CrankNicolson(H, M, dt, hbar=hbar, coords=coords)
+        prop = CrankNicolson(Hp, M, dt, hbar=hbar, coords=coords)
     else:
         dt = None
-        prop = Chebyshev(H, M, hbar=hbar) if propagator == "chebyshev" else \
-            Krylov(H, M, psi, t_end, hbar=hbar, tol=KRYLOV_TOL, coords=coords)
+        prop = Chebyshev(Hp, M, hbar=hbar) if propagator == "chebyshev" else \
+            Krylov(Hp, M, psi, t_end, hbar=hbar, tol=KRYLOV_TOL, coords=coords)
     setup = time.perf_counter() - t0
     rec = Recorder(bundle, H, M, spin, hbar=hbar, snapshot_indices=snaps)
     t1 = time.perf_counter()
-    prop.run(psi, times, rec.record, quiet=quiet, progress=progress)
+    record = rec.record if not floor else \
+        (lambda t, state: rec.record(t, state * np.exp(-1j * floor * t / hbar)))
+    prop.run(psi, times, record, quiet=quiet, progress=progress)
     data = rec.arrays()
     data["centroid_surface"] = np.array([project_to_surface(bundle, c)[1]
                                          for c in data["centroid_xyz"]])
@@ -259,9 +278,19 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
             "title": f"{name}, s = {spin}, {meth}, {prop.name}"}
 
 
+def spectrum_floor(bundle) -> float:
+    """min(0, V_min) over the unknowns: H − floor·M is positive semi-definite."""
+    import numpy as np
+
+    if bundle.potential is None:
+        return 0.0
+    V = bundle.potential if bundle.dirichlet is None else bundle.potential[~bundle.dirichlet]
+    return min(0.0, float(np.min(V)))
+
+
 def _run_exact(manifold, mesh, spin, at, heading, wavenumber, width, times, snaps, *,
                method, resolution, propagator, dt, spin_structure, hbar, mass, quiet,
-               name, progress=None) -> dict:
+               name, progress=None, fields=None) -> dict:
     import numpy as np
 
     from curvedspin.progress import steps
@@ -274,6 +303,8 @@ def _run_exact(manifold, mesh, spin, at, heading, wavenumber, width, times, snap
     if not is_axisymmetric(manifold):
         raise InputError(f"propagator 'exact' needs a surface of revolution; {name} is not "
                          "one: use cn or chebyshev")
+    if fields is not None and not fields.trivial:
+        raise InputError("propagator 'exact' takes no fields yet: use cn or chebyshev")
     check_centre(manifold, at)
     t0 = time.perf_counter()
     (lo, hi), _ = manifold.domain

@@ -55,7 +55,8 @@ from .packet_resolution import (  # noqa: F401 — part of this module's API
 )
 
 __all__ = ["PacketError", "ResolutionWarning", "UnderResolvedWarning", "Centre",
-           "chart_centre", "mesh_centre", "node_frames", "shape_operator", "check_centre",
+           "chart_centre", "mesh_centre", "node_frames", "normal_coordinates",
+           "shape_operator", "check_centre",
            "packet_at_points", "gaussian_packet", "check_packet_resolution",
            "PacketSpacing", "packet_spacing", "resolution_advice",
            "eigenstate", "superposition", "CUTOFF_WIDTHS", "MIN_POINTS_PER_WAVELENGTH",
@@ -230,6 +231,14 @@ def mesh_centre(bundle: DiscreteBundle, point: tuple[float, float, float]) -> Ce
     return Centre(xc, E, n, S)
 
 
+def normal_coordinates(centre: Centre, xyz: np.ndarray) -> np.ndarray:
+    """Geodesic normal coordinates ξ (P, 2) about the centre, in its frame: the tangent-plane
+    projection corrected to third order by the shape operator (module docstring)."""
+    p = (np.asarray(xyz, float) - centre.xyz) @ centre.frame
+    Sp = p @ centre.shape
+    return p + (np.einsum("pa,pa->p", p, Sp) / 6.0)[:, None] * Sp
+
+
 def packet_at_points(manifold: Manifold | Centre, spin: Fraction | float,
                      at: tuple[float, float] | None, heading: float, wavenumber: float,
                      width: float, xyz: np.ndarray, first: np.ndarray, normal: np.ndarray
@@ -244,16 +253,14 @@ def packet_at_points(manifold: Manifold | Centre, spin: Fraction | float,
     if not math.isfinite(wavenumber) or not math.isfinite(heading):
         raise PacketError("the wavenumber and the heading must be finite numbers")
     centre = manifold if isinstance(manifold, Centre) else chart_centre(manifold, at)
-    xc, E, nc, S = centre.xyz, centre.frame, centre.normal, centre.shape
+    xc, E, nc = centre.xyz, centre.frame, centre.normal
     s = float(spin)
     d = np.asarray(xyz, float) - xc
     chord = np.linalg.norm(d, axis=1)
     near = chord <= CUTOFF_WIDTHS * width
     facing = np.einsum("pk,k->p", np.asarray(normal), nc)
     near &= facing > 0.0                                            # the same sheet
-    p = d[near] @ E                                                 # (P, 2) tangent coords
-    Sp = p @ S
-    xi = p + (np.einsum("pa,pa->p", p, Sp) / 6.0)[:, None] * Sp
+    xi = normal_coordinates(centre, xyz[near])
     hvec = np.array([math.cos(heading), math.sin(heading)])
     amp = np.exp(-np.einsum("pa,pa->p", xi, xi) / (4 * width**2)) * _window(facing[near])
     # centre frame's first axis, rotated minimally from n_c to each node's normal
@@ -311,7 +318,8 @@ def _follow_spin_structure(bundle: DiscreteBundle, spin: Fraction | float,
 def gaussian_packet(bundle: DiscreteBundle, manifold: Manifold | None, spin: Fraction | float,
                     at: tuple[float, ...], heading: float, wavenumber: float, width: float,
                     *, frame_angles: np.ndarray | None = None,
-                    check_resolution: bool = True) -> np.ndarray:
+                    check_resolution: bool = True, fields=None,
+                    hbar: float = 1.0) -> np.ndarray:
     """The packet on the bundle's unknowns (Dirichlet nodes removed), normalised in the M
     inner product: Σ M_i |ψ_i|² = 1.
 
@@ -319,7 +327,10 @@ def gaussian_packet(bundle: DiscreteBundle, manifold: Manifold | None, spin: Fra
     (``manifold=None``) it is a point (x, y, z) in R³, projected onto the mesh, with the
     heading measured as in :func:`mesh_centre`. ``frame_angles`` α_i: the node frames of
     this bundle are those of the discretisation rotated by α_i (as after
-    ``bundle.regauge(alpha)``); ψ_i then carries e^{−isα_i}.
+    ``bundle.regauge(alpha)``); ψ_i then carries e^{−isα_i}. A bundle with a charge's
+    phases (a magnetic field) needs its ``fields`` (and ħ): the packet is built in the
+    radial gauge and carried to the bundle's (:mod:`~.packet_gauge`), so that its kinetic
+    momentum is ħk whatever the gauge.
     """
     if not (math.isfinite(width) and width > 0):
         raise PacketError(f"the packet width must be positive, got {width:g}")
@@ -337,6 +348,14 @@ def gaussian_packet(bundle: DiscreteBundle, manifold: Manifold | None, spin: Fra
                            first, normal)
     if frame_angles is not None:
         psi = psi * np.exp(-1j * float(spin) * np.asarray(frame_angles, float))
+    if bundle.phases is not None:
+        from .packet_gauge import charge_field_at_nodes, to_bundle_gauge
+
+        if fields is None or not fields.magnetic:
+            raise PacketError("a packet on a bundle with a magnetic field needs its fields")
+        b = charge_field_at_nodes(bundle, manifold, fields, hbar)
+        root = int(np.argmin(np.linalg.norm(bundle.xyz - centre.xyz, axis=1)))
+        psi = to_bundle_gauge(bundle, psi, normal_coordinates(centre, bundle.xyz), b, root)
     if Fraction(spin).limit_denominator(2).denominator == 2:
         psi = _follow_spin_structure(bundle, spin, psi)
     mass = bundle.mass

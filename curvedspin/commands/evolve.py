@@ -37,6 +37,7 @@ from curvedspin.quantum.packet_evolution import KRYLOV_TOL, PROPAGATORS  # noqa:
 from .common import (
     PLOT_FORMATS,
     UsageError,
+    add_field_arguments,
     add_spin_structure_argument,
     add_surface_arguments,
     add_units_arguments,
@@ -44,6 +45,7 @@ from .common import (
     check_mesh_or_surface,
     check_movie_output,
     check_output,
+    fields_from_args,
     note_default_spin,
     one_line_warnings,
     real_number,
@@ -111,6 +113,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", type=Path, help="density on the surface with the centroid path")
     p.add_argument("--movie", type=Path, help="animate |ψ|² (.gif, or .mp4 with ffmpeg)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_field_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -179,6 +182,7 @@ def run(args: argparse.Namespace) -> int:
     if args.propagator is None:
         args.propagator = "cn"
     _check_args(args)
+    fields = fields_from_args(args)
     spin_defaulted = take_default_spin(args, DEFAULT_SPIN)
     # printed as they come (an under-resolved packet is reported before the evolution runs)
     with one_line_warnings(args.quiet), terminal_progress("evolve", args.quiet) as report:
@@ -189,7 +193,7 @@ def run(args: argparse.Namespace) -> int:
                                snapshots=args.snapshots, method=args.method,
                                resolution=args.resolution, propagator=args.propagator,
                                spin_structure=args.spin_structure, hbar=args.hbar,
-                               mass=args.mass, progress=report)
+                               mass=args.mass, progress=report, fields=fields)
     data = result.arrays()
     if args.out is not None:
         result.save(args.out)
@@ -231,6 +235,9 @@ def run_space(args: argparse.Namespace) -> int:
     if args.resolution is not None and args.resolution < 3:
         raise UsageError(f"--resolution must be an integer ≥ 3, got {args.resolution}")
     check_times(args.t_end, args.dt, args.samples)
+    if not fields_from_args(args).trivial:
+        raise UsageError("evolve --space takes no fields or orderings yet (eigs --space "
+                         "takes a potential and --xi)")
     spin_defaulted = take_default_spin(args, DEFAULT_SPIN)
     with one_line_warnings(args.quiet), terminal_progress("evolve", args.quiet) as report:
         result = evolve_space_packet(

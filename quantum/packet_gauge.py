@@ -1,0 +1,81 @@
+"""The packet in a magnetic field: from the radial gauge to the bundle's gauge.
+
+A Gaussian packet ψ ∝ exp(−|ξ|²/4Δ²) e^{ik·ξ} (:mod:`~.packets`) has kinetic momentum ħk only
+in the *radial* gauge of the charge's connection, the gauge in which A vanishes along every
+geodesic from the centre (the Fock–Schwinger gauge). There, by Stokes, the transport phase
+along an edge j → i is the flux through the triangle (centre, j, i),
+
+    φ^rad_ij = (q/ħ) ∫_{(c, j, i)} B dA ≈ b̄ · ½ (ξ_j × ξ_i),     b = qB/ħ,
+
+(ξ normal coordinates about the centre, × the 2D cross product in the centre frame's
+orientation, b̄ the mean of b over the triangle's corners: exact for a uniform field in the
+plane, O(∇b·d³) + O(K b d⁴) otherwise). The bundle's own phases φ_ij (any gauge: a Dirac string,
+two charts, …) differ from these by a gauge transformation χ on the packet's support,
+φ^rad_ij = φ_ij + χ_i − χ_j, found along a breadth-first tree of the support grown from the
+centre; the packet in the bundle's gauge is then e^{−iχ}ψ^rad. Both φ's have the same curl on
+every face (the face's flux) up to the discretisation's quadrature, so χ does not depend on
+the tree beyond that error.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .bundle import DiscreteBundle
+
+__all__ = ["charge_field_at_nodes", "to_bundle_gauge"]
+
+
+def charge_field_at_nodes(bundle: DiscreteBundle, manifold, fields, hbar: float = 1.0
+                          ) -> np.ndarray:
+    """b = qB/ħ at the bundle's nodes (N,): the uniform field of ``fields.flux`` quanta over
+    the bundle's area, or the ``fields.field`` formula at the nodes (the surface's
+    coordinates where the bundle has them, and x, y, z)."""
+    from .fields import evaluate_formula
+
+    n = bundle.n_nodes
+    if not fields.magnetic:
+        return np.zeros(n)
+    if fields.flux is not None:
+        return np.full(n, 2 * np.pi * fields.flux / float(np.sum(bundle.mass)))
+    values = {"x": bundle.xyz[:, 0], "y": bundle.xyz[:, 1], "z": bundle.xyz[:, 2]}
+    coords = bundle.info.get("coords")
+    if manifold is not None and coords is not None:
+        names = [str(c) for c in manifold.coords]
+        values.update(zip(names, np.asarray(coords, float).T, strict=True))
+    return fields.charge / hbar * evaluate_formula(fields.field, values, "field")
+
+
+def to_bundle_gauge(bundle: DiscreteBundle, psi: np.ndarray, xi: np.ndarray, b: np.ndarray,
+                    root: int) -> np.ndarray:
+    """ψ (radial gauge, zero off its support) in the gauge of ``bundle.phases``.
+
+    ``xi`` (N, 2): normal coordinates of the nodes about the centre (any value off the
+    support), ``b`` (N,): qB/ħ at the nodes, ``root``: the node nearest the centre.
+    """
+    import scipy.sparse as sps
+    from scipy.sparse.csgraph import breadth_first_order
+
+    if bundle.phases is None:
+        return psi
+    n = bundle.n_nodes
+    i, j = bundle.edges.T
+    on = np.abs(psi) > 0
+    keep = np.flatnonzero(on[i] & on[j])
+    # edge index + 1 in both directions (0 is "no edge" in a sparse matrix)
+    E = sps.coo_matrix((np.r_[keep + 1, -(keep + 1)].astype(float),
+                        (np.r_[i[keep], j[keep]], np.r_[j[keep], i[keep]])),
+                       shape=(n, n)).tocsr()
+    order, pred = breadth_first_order(abs(E), root, directed=False, return_predecessors=True)
+    child = order[1:]
+    parent = pred[child]
+    code = np.asarray(E[child, parent]).ravel()          # +e: edge (child, parent), i.e.
+    e = np.abs(code).astype(int) - 1                     # its phase transports parent → child
+    phi = np.where(code > 0, 1.0, -1.0) * bundle.phases[e]
+    cross = xi[parent, 0] * xi[child, 1] - xi[parent, 1] * xi[child, 0]
+    rad = (b[root] + b[parent] + b[child]) / 3 * 0.5 * cross
+    step = dict(zip(child.tolist(), (rad - phi).tolist(), strict=True))
+    chi = np.zeros(n)
+    for c, p in zip(child.tolist(), parent.tolist(), strict=True):
+        chi[c] = chi[p] + step[c]
+    return psi * np.exp(-1j * chi)
