@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -34,6 +35,9 @@ from .charts import (
 )
 from .forms import TrajectoryError, system_for
 from .geometry import Manifold
+
+if TYPE_CHECKING:
+    from .fields import SurfaceFields
 
 __all__ = ["METHODS"]
 
@@ -234,13 +238,16 @@ class _Lazy:
 
 def _run(manifold: Manifold, ci: int, z: np.ndarray, t0: float, times: np.ndarray, form: str,
          mass: float, method: str, rtol: float, atol: float, step: float | None,
-         callback: Callable[[float], None] | None) -> dict:
+         callback: Callable[[float], None] | None, fields: SurfaceFields | None = None
+         ) -> dict:
     """The integration loop: step, sample, and change charts where a chart degenerates.
 
     Samples are ``times[1:]`` (``times[0]`` = t0 is the start). A step that leaves the
     chart's good region is cut at the crossing (DOP853: the root of the margin on the dense
     output; Gauss: the step is retaken up to the bracket's end); the state there is carried
-    into the best chart and the integration restarts from it.
+    into the best chart and the integration restarts from it. ``fields`` (a charge in a
+    magnetic field, a potential: :mod:`curvedspin.classical.fields`) adds its terms to each
+    chart's equations and its gauge to the chart transfer.
     """
     from scipy.optimize import brentq
 
@@ -255,7 +262,8 @@ def _run(manifold: Manifold, ci: int, z: np.ndarray, t0: float, times: np.ndarra
     first_step = None
     while True:
         chart = at.chart(ci)
-        sysm = system_for(chart.manifold, form)
+        sysm = (system_for(chart.manifold, form) if fields is None
+                else fields.system(ci, form))
         if method == "dop853":
             stepper = _DOP853(lambda _t, y, _s=sysm: _s.rhs(y, mass), t, z, t_end, rtol, atol,
                               first_step)
@@ -314,7 +322,8 @@ def _run(manifold: Manifold, ci: int, z: np.ndarray, t0: float, times: np.ndarra
                                   f"({where}), where the chart is singular or the surface "
                                   "ends, and there is no other chart to continue in")
         cj = at.best(chart.embed(y_cut[:n]))
-        z = _transfer(y_cut, form, mass, chart, at.chart(cj))
+        z = (_transfer(y_cut, form, mass, chart, at.chart(cj)) if fields is None
+             else fields.transfer(y_cut, form, mass, ci, cj))
         ci = cj
         switches += 1
         first_step = min(stepper.last_step, t_end - t) if stepper.last_step else None

@@ -18,6 +18,10 @@ On a surface R_abcd S^cd = s R_ab12 = s K ε_ab (S^12 = s/2), so the force is
 a charge s in the field B = K (DESIGN.md): |v| is conserved, and the path has the geodesic
 curvature κ_g = −sK/(m|v|) (positive = turning toward Jv, counterclockwise seen from the side
 e_1×e_2 points to). :func:`rotation_sense` exposes this sign for the quantum side.
+
+External fields (:mod:`curvedspin.classical.fields`) add −qB J v − ∇V to m Dv/dt, so that
+κ_g = −(sK + qB)/(m|v|): :func:`rotation_sense` and :func:`geodesic_curvature` take the charge
+and the field too.
 """
 
 from __future__ import annotations
@@ -43,20 +47,22 @@ __all__ = ["PapapetrouSystem", "papapetrou_system", "rotation_sense", "geodesic_
            "grad_curvature_drift"]
 
 
-def rotation_sense(spin: float, curvature: float = 1.0) -> int:
+def rotation_sense(spin: float, curvature: float = 1.0, charge: float = 0.0,
+                   field: float = 0.0) -> int:
     """The sense in which the velocity turns, seen from the side e_1×e_2 points to.
 
     +1 counterclockwise (toward Jv), −1 clockwise, 0 straight (geodesic): the sign of
-    κ_g = −sK/(m|v|). On the unit sphere (K = 1, e_1×e_2 outward) s > 0 turns clockwise
-    as seen from outside.
+    κ_g = −(sK + qB)/(m|v|) (:mod:`curvedspin.classical.fields`: a charge q in the field B,
+    dA = B θ¹∧θ², adds to the spin's curvature charge). On the unit sphere (K = 1, e_1×e_2
+    outward) s > 0 turns clockwise as seen from outside, and so does qB > 0.
     """
-    return int(-np.sign(spin * curvature))
+    return int(-np.sign(spin * curvature + charge * field))
 
 
-def geodesic_curvature(spin: float, curvature: float, speed: float, mass: float = 1.0
-                       ) -> float:
-    """κ_g = −sK/(m|v|) of the path (signed: positive turns toward J v)."""
-    return -spin * curvature / (mass * speed)
+def geodesic_curvature(spin: float, curvature: float, speed: float, mass: float = 1.0,
+                       charge: float = 0.0, field: float = 0.0) -> float:
+    """κ_g = −(sK + qB)/(m|v|) of the path (signed: positive turns toward J v)."""
+    return -(spin * curvature + charge * field) / (mass * speed)
 
 
 def grad_curvature_drift(manifold: Manifold, coords: Sequence[float], spin: float,

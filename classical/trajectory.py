@@ -26,13 +26,18 @@ Output
     coordinates (periodic ones unwrapped, so a winding shows; a pole passage jumps φ by π),
     the frame velocity v^a and the physical spin Σ_ab = 2 S_ab (Σ_12 = s) in its frame, the
     embedding xyz, and the energy (the Hamiltonian for the Hamilton form, m|v|²/2 for the
-    Papapetrou form).
+    Papapetrou form; plus the potential V with fields), and the field specification.
+
+Fields
+    A charge in a magnetic field and a potential (``fields=`` or the keywords ``charge``,
+    ``flux``, ``field``, ``potential``, ``hbar``; :mod:`curvedspin.classical.fields`) add
+    −qB J v − ∇V to m Dv/dt on a surface, in either form.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -49,6 +54,7 @@ from .charts import (
     sphere_map,
 )
 from .errors import CurvedspinError
+from .fields import FieldSpec, SurfaceFields, chart_system, field_spec, surface_fields
 from .forms import FORMS, TrajectoryError, system_for
 from .geometry import Manifold
 from .integrators import METHODS, _run
@@ -67,7 +73,8 @@ class Trajectory:
     ``spin`` (N, n, n) the physical Σ_ab (Σ_12 = s; the paper's S is half of it),
     ``energy`` (N,), ``xyz`` and ``velocity_xyz`` (N, 3) in the embedding (None without
     one), ``chart`` (N,) the chart each sample was integrated in, and ``states`` the raw
-    (chart, phase-space state) of each sample, from which :meth:`space_state` restarts.
+    (chart, phase-space state) of each sample, from which :meth:`space_state` restarts;
+    ``fields`` the :class:`~curvedspin.classical.fields.FieldSpec` it ran with.
     """
 
     t: np.ndarray
@@ -86,6 +93,8 @@ class Trajectory:
     chart_switches: int = 0
     options: dict = field(default_factory=dict)
     states: list = field(default_factory=list, repr=False)
+    fields: FieldSpec = field(default_factory=FieldSpec)
+    compiled: SurfaceFields | None = field(default=None, repr=False)
 
     @property
     def speed(self) -> np.ndarray:
@@ -117,7 +126,7 @@ class Trajectory:
         """A JSON-ready summary: the keys of ``curvedspin classical --json`` (a contract),
         the start taken from the first sample (heading and speed of the frame velocity);
         ``period`` the return time if already measured (None: not closed), else measured
-        here (:func:`measure_period`)."""
+        here (:func:`measure_period`); on a surface also charge, flux, field, potential."""
         M = self.manifold
         v0 = np.asarray(self.velocity[0], float)
         period = measure_period(self) if period == "measure" else period
@@ -139,6 +148,8 @@ class Trajectory:
                       "velocity": [float(x) for x in self.velocity[-1]]},
             "period": period, "closed": period is not None,
             "chart_switches": self.chart_switches, "evaluations": self.nfev,
+            # the external fields of a surface run (classical.fields)
+            **(self.fields.to_dict() if M.dim == 2 else {}),
         }
 
     def space_state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -152,11 +163,11 @@ class Trajectory:
             opts = self.options
             res = _run(self.manifold, ci, z, float(self.t[k]), np.array([self.t[k], t]),
                        self.form, self.mass, opts["method"], opts["rtol"], opts["atol"],
-                       opts["step"], None)
+                       opts["step"], None, self.compiled)
             ci, z = res["states"][-1]
         ch = atlas(self.manifold).chart(ci)
         n = self.manifold.dim
-        v = system_for(ch.manifold, self.form).velocity(z, self.mass)
+        v = chart_system(self.manifold, ci, self.form, self.compiled).velocity(z, self.mass)
         return ch.embed(z[:n]), ch.frame_vectors(z[:n]) @ v
 
 
@@ -190,11 +201,13 @@ def check_start(manifold: Manifold, coords: Sequence[float]) -> np.ndarray:
     return u
 
 
-def _time_scale(manifold: Manifold, spin: np.ndarray, speed: float, mass: float) -> float:
+def _time_scale(manifold: Manifold, spin: np.ndarray, speed: float, mass: float,
+                fields: SurfaceFields | None = None) -> float:
     """A characteristic angular rate of the motion (sets the Gauss–Legendre step).
 
     |v|/ℓ with ℓ the smaller of the curvature radius 1/√max|R| and the chart's size/2π,
-    plus the spin's gyration rate |Σ| max|R| / m.
+    plus the spin's gyration rate |Σ| max|R| / m and the fields' rate
+    (:meth:`~curvedspin.classical.fields.SurfaceFields.rate`).
     """
     curv, size = 1.0, 2 * math.pi
     if manifold.domain is not None:
@@ -208,7 +221,8 @@ def _time_scale(manifold: Manifold, spin: np.ndarray, speed: float, mass: float)
         if np.any(np.isfinite(e)):
             size = float(np.nanmax(np.abs(e))) * max(hi - lo for lo, hi in manifold.domain)
     sig = float(np.max(np.abs(spin), initial=0.0))
-    return speed * max(math.sqrt(curv), 2 * math.pi / size) + sig * curv / mass
+    rate = fields.rate(mass, speed) if fields is not None else 0.0
+    return speed * max(math.sqrt(curv), 2 * math.pi / size) + sig * curv / mass + rate
 
 
 def integrate(manifold: Manifold, start: Sequence[float], velocity: Sequence[float],
@@ -216,7 +230,10 @@ def integrate(manifold: Manifold, start: Sequence[float], velocity: Sequence[flo
               form: str = "hamilton", mass: float = 1.0, method: str = "dop853",
               rtol: float = 1e-12, atol: float = 1e-12, step: float | None = None,
               steps_per_turn: int = 200,
-              callback: Callable[[float], None] | None = None) -> Trajectory:
+              callback: Callable[[float], None] | None = None,
+              fields: FieldSpec | Mapping | None = None, charge: float | None = None,
+              flux: float | None = None, field: str | None = None,
+              potential: str | None = None, hbar: float | None = None) -> Trajectory:
     """Integrate the motion from ``start`` with frame velocity ``velocity`` and spin ``spin``.
 
     Parameters
@@ -238,6 +255,13 @@ def integrate(manifold: Manifold, start: Sequence[float], velocity: Sequence[flo
         samples fall on steps.
     callback
         Called with the fraction of t_end done (for progress bars).
+    fields, charge, flux, field, potential, hbar
+        External fields on a surface (:mod:`curvedspin.classical.fields`): a
+        :class:`~curvedspin.classical.fields.FieldSpec` or a mapping of its attributes (the
+        quantum side's ``Fields`` too), the keywords overriding it. A charge q (default 1) in
+        a uniform flux of N quanta (qB = 2πħN/Area, N an integer on a closed surface) or a
+        field density B (a formula; B > 0 along e_1 × e_2), and a potential V (a formula in
+        the coordinates or x, y, z): m Dv/dt = −(sK + qB) J v − ∇V, energy m|v|²/2 + V.
     """
     if form not in FORMS:
         raise TrajectoryError(f"unknown form {form!r} (use {' or '.join(FORMS)})")
@@ -260,30 +284,37 @@ def integrate(manifold: Manifold, start: Sequence[float], velocity: Sequence[flo
         sig = spin_tensor(spin, manifold.dim)
     except CurvedspinError as exc:
         raise TrajectoryError(str(exc)) from None
+    spec = field_spec(fields, charge=charge, flux=flux, field=field, potential=potential,
+                      hbar=hbar)
+    compiled = surface_fields(manifold, spec)
     times = np.linspace(0.0, float(t_end), int(samples))
     if method == "gauss":
         if step is None:
-            step = 2 * math.pi / (_time_scale(manifold, sig, speed, mass) * steps_per_turn)
+            step = 2 * math.pi / (_time_scale(manifold, sig, speed, mass, compiled)
+                                  * steps_per_turn)
         if not (math.isfinite(step) and step > 0):
             raise TrajectoryError(f"the step must be positive, got {step:g}")
         dt = times[1] - times[0]
         step = dt / math.ceil(dt / step * (1 - 1e-12))
 
     at = atlas(manifold)
-    z0 = system_for(manifold, form).state(u0, v0, sig, mass)
+    z0 = chart_system(manifold, 0, form, compiled).state(u0, v0, sig, mass)
     ci = 0
     if len(at) > 1 and at.chart(0).quality(u0) < SWITCH_QUALITY:
         ci = at.best(at.chart(0).embed(u0))
-        z0 = _transfer(z0, form, mass, at.chart(0), at.chart(ci))
-    res = _run(manifold, ci, z0, 0.0, times, form, mass, method, rtol, atol, step, callback)
-    traj = _assemble(manifold, times, res, form, method, mass)
+        z0 = (_transfer(z0, form, mass, at.chart(0), at.chart(ci)) if compiled is None
+              else compiled.transfer(z0, form, mass, 0, ci))
+    res = _run(manifold, ci, z0, 0.0, times, form, mass, method, rtol, atol, step, callback,
+               compiled)
+    traj = _assemble(manifold, times, res, form, method, mass, compiled)
     traj.options = {"method": method, "rtol": rtol, "atol": atol, "step": step}
+    traj.fields, traj.compiled = spec, compiled
     return traj
 
 
 
 def _assemble(manifold: Manifold, times: np.ndarray, res: dict, form: str, method: str,
-              mass: float) -> Trajectory:
+              mass: float, fields: SurfaceFields | None = None) -> Trajectory:
     """Express every sample in the first chart (vectorised per chart)."""
     at = atlas(manifold)
     n = manifold.dim
@@ -302,7 +333,7 @@ def _assemble(manifold: Manifold, times: np.ndarray, res: dict, form: str, metho
     for ci in np.unique(charts):
         idx = np.flatnonzero(charts == ci)
         ch = at.chart(int(ci))
-        sysm = system_for(ch.manifold, form)
+        sysm = chart_system(manifold, int(ci), form, fields)
         Zc = Z[idx]
         U = Zc[:, :n]
         v = sysm.velocity(Zc, mass)
@@ -354,15 +385,18 @@ def _unwrap(manifold: Manifold, coords: np.ndarray, charts: np.ndarray, segment:
 def canonical_momenta(traj: Trajectory) -> np.ndarray:
     """p_i = e^a_i (m v_a + γ_acd S^cd) at every sample, in the first chart (shape (N, n)).
 
-    On a surface p_i = m v_i + s ω_i; for a surface of revolution p_φ is the conserved
-    azimuthal momentum (the classical counterpart of the quantum azimuthal number).
+    On a surface p_i = m v_i + s ω_i (+ qA_i with a magnetic field, in the gauge
+    A = A_2 du² of :mod:`curvedspin.classical.fields`); for a surface of revolution p_φ is the
+    conserved azimuthal momentum (the classical counterpart of the quantum azimuthal number;
+    with an axisymmetric field too).
     """
     M = traj.manifold
     U = traj.coords.T
     e = np.asarray(M.coframe_at(*U))               # [k, a, i]
     gam = np.asarray(M.connection_at(*U))          # [k, a, c, d]
     p_frame = traj.mass * traj.velocity + np.einsum("kacd,kcd->ka", gam, traj.spin / 2)
-    return np.einsum("kai,ka->ki", e, p_frame)
+    p = np.einsum("kai,ka->ki", e, p_frame)
+    return p if traj.compiled is None else p + traj.compiled.canonical_shift(traj.coords)
 
 
 def _hermite(x: float, Xa: np.ndarray, Va: np.ndarray, Xb: np.ndarray, Vb: np.ndarray,

@@ -3,12 +3,19 @@
     curvedspin classical [--surface NAME --param KEY=VALUE ...] --spin S --at U V
                          --heading ANGLE --speed V --t-end T [--samples N]
                          [--form hamilton|papapetrou] [--integrator dop853|gauss] [--mass M]
+                         [--charge Q] [--flux N | --field FORMULA] [--potential FORMULA]
                          [--json] [--out FILE.npz] [--plot FILE.png] [--quiet]
 
 The motion is that of :mod:`curvedspin.classical.trajectory` (Hamilton's equations of the paper's
 (17), or the Papapetrou form m Dv/dt = −sKJv); --at is the start in the surface's coordinates
 (catalogue order), --heading the angle in radians from e_1 toward e_2, --speed |v|, and the
 output holds --samples equally spaced times from 0 to --t-end inclusive.
+
+External fields (:mod:`curvedspin.classical.fields`): a charge --charge Q (default 1) in a
+uniform field of --flux N quanta (qB = 2πN/Area with ħ = 1, the classical command's unit of
+action; N an integer on a closed surface) or a field density --field B (a formula in the
+coordinates or x, y, z; B > 0 along e_1 × e_2), and a potential --potential V: m Dv/dt =
+−(sK + qB) J v − ∇V, the energy m|v|²/2 + V. The JSON records charge, flux, field, potential.
 
     curvedspin classical --space NAME [--param ...] --at X1 X2 X3 --velocity V1 V2 V3
                          [--spin-vector S1 S2 S3] --t-end T [...]
@@ -27,6 +34,7 @@ from pathlib import Path
 from .common import (
     PLOT_FORMATS,
     UsageError,
+    add_field_arguments,
     add_surface_arguments,
     atomic_write,
     check_output,
@@ -86,6 +94,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, help="write t, coords, xyz, velocity, energy, ... (.npz)")
     p.add_argument("--plot", type=Path, help="draw the orbit on the surface (.png, .pdf, .svg)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    add_field_arguments(p, ordering=False)
     p.set_defaults(func=run)
 
 
@@ -112,7 +121,14 @@ def run(args: argparse.Namespace) -> int:
 
     check_output(args.out, (".npz",), "--out")
     check_output(args.plot, PLOT_FORMATS, "--plot")
+    field_flags = [flag for flag, value in (("--charge", args.charge), ("--flux", args.flux),
+                                            ("--field", args.field),
+                                            ("--potential", args.potential))
+                   if value is not None]
     if args.space is not None:
+        if field_flags:
+            raise UsageError(f"{', '.join(field_flags)}: external fields are for surfaces, "
+                             "not for a 3D --space")
         from .classical3d import run_space
 
         return run_space(args)
@@ -136,7 +152,8 @@ def run(args: argparse.Namespace) -> int:
     with terminal_progress(f"{args.surface}: trajectory", args.quiet) as report:
         traj = integrate(M, start, initial_velocity(args.heading, args.speed), args.spin,
                          args.t_end, samples=args.samples, form=args.form, mass=args.mass,
-                         method=args.integrator, callback=report)
+                         method=args.integrator, callback=report, charge=args.charge,
+                         flux=args.flux, field=args.field, potential=args.potential)
     period = measure_period(traj)
     if args.out is not None:
         payload = dict(traj.arrays())
@@ -179,6 +196,12 @@ def format_summary(info: dict) -> str:
              f"energy {info['energy']:.12g}, max relative drift {info['energy_drift']:.2e}",
              f"final  {point(info['final']['coords'])}; xyz = ("
              + ", ".join(f"{x:.10g}" for x in info["final"]["xyz"]) + ")"]
+    if info.get("flux") is not None or info.get("field") is not None:
+        what = (f"flux N = {info['flux']:g}" if info["flux"] is not None
+                else f"field B = {info['field']}")
+        lines.append(f"charge q = {info['charge']:g} in the {what}")
+    if info.get("potential") is not None:
+        lines.append(f"potential V = {info['potential']}")
     if info["period"] is not None:
         lines.append(f"closed orbit: period {info['period']:.12g}")
     else:
