@@ -35,6 +35,9 @@ class AxisymExact:
     packet vanishes). The defaults φ_c = π, t_c = mid-domain reproduce the chart's own
     windows [0, 2π) and [t_0, t_1).
 
+    ``fields`` and ``gauge`` are passed to :func:`axisym_spectrum` (a magnetic field,
+    potential or ordering term): the state's components are then read in that gauge of A.
+
     ``prune`` > 0 drops the blocks (outside a contiguous m-range) whose weight is below it
     after projection; ``pruned_weight`` is what they carried (the state is not renormalised).
 
@@ -49,14 +52,15 @@ class AxisymExact:
                  mass: float = 1.0, resolution: int = 48, n_t: int | None = None,
                  n_phi: int | None = None, spin_structure: str = "pp",
                  phi_center: float = math.pi, t_center: float | None = None,
-                 prune: float = 0.0) -> None:
+                 prune: float = 0.0, fields=None, gauge: str = "north") -> None:
         from .discretisations.axisym import axisym_spectrum
 
         self.manifold, self.hbar = manifold, float(hbar)
         self.pruned_weight = 0.0
         self.spectrum = spec = axisym_spectrum(manifold, spin, 1, hbar=hbar, mass=mass,
                                                resolution=resolution, m_max=m_max,
-                                               spin_structure=spin_structure)
+                                               spin_structure=spin_structure,
+                                               fields=fields, gauge=gauge)
         self.ms = sorted(spec.blocks)
         (t0, t1), _ = manifold.domain
         n_t = n_t or 2 * resolution + 2 * int(m_max) + 64

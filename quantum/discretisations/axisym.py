@@ -7,6 +7,11 @@ reduces Ĥ = (ħ²/2m) D*D, D = d − isω, exactly to one 1D problem per azimut
 
     E ∫ |f|² ρ√g_tt dt = (ħ²/2m) ∫ [ |f'|²/g_tt + (m − sω_φ)² |f|²/ρ² ] ρ√g_tt dt.
 
+External fields (:mod:`curvedspin.quantum.fields`) that keep the rotation a symmetry enter
+each block (:mod:`.axisym_fields`): a charge's (q/ħ)A_φ(t) adds to the azimuthal charge,
+m − sω_φ → m − σ(t), σ = sω_φ + (q/ħ)A_φ, and a scalar term W(t) = (2m/ħ²)V + 2ξK − [da
+Costa](H² − K) adds ∫ W |f|² ρ√g_tt dt to the right-hand side.
+
 The blocks themselves — which m exist (the spin structure), the checked profile, the Jacobi
 pole basis and the Fourier basis, the quadrature and the block matrices — are in
 :mod:`.axisym_basis`; this module chooses the blocks, solves them and keeps the result
@@ -23,6 +28,9 @@ lowest eigenvalue E_k. Galerkin eigenvalues are upper bounds (Rayleigh–Ritz), 
 as blocks are added and never lies below the true k-th level: every later block lies wholly
 above E_k and no level below it is missed. The minimum is taken over 4096 samples of the
 profile; the 1 % discount covers the sampling error (relative O(10⁻⁶) for smooth profiles).
+With fields, sω_φ is σ and B(m) = (ħ²/2m)(min_t [(m − σ)²/ρ² + W − W_low] + W_low), W_low a
+lower bound of W (its sampled minimum less 10⁻³ of its range): still monotone outward for
+|m| > max|σ|, and the 1 % discount applies to the nonnegative joint minimum.
 
 **Geometry.** The solver reads the surface only through a
 :class:`~curvedspin.classical.revolution.RevolutionProfile` (ρ, √g_tt, ω_φ as functions of t):
@@ -52,12 +60,14 @@ import scipy.linalg as sla
 
 from curvedspin.classical.revolution import RevolutionProfile
 
+from ..fields import Fields, make_fields
 from ..spin import parse_spin
 from ..threads import one_blas_thread
 from .axisym_basis import (
     SPIN_STRUCTURES,
     AxisymError,
     _check_spin_structure,
+    _Coupling,
     _FourierBasis,
     _lattice,
     _lower_bound,
@@ -71,13 +81,14 @@ from .axisym_basis import (
     is_axisymmetric,
 )
 from .axisym_basis import revolution_profile as revolution_profile
+from .axisym_fields import GAUGES, FieldCoupling, make_coupling
 
 if TYPE_CHECKING:
     from curvedspin.classical.geometry import Manifold
 
     Surface = Manifold | RevolutionProfile
 
-__all__ = ["AxisymError", "AxisymSpectrum", "SPIN_STRUCTURES", "DEFAULT_RESOLUTION",
+__all__ = ["AxisymError", "AxisymSpectrum", "SPIN_STRUCTURES", "DEFAULT_RESOLUTION", "GAUGES",
            "is_axisymmetric", "axisym_spectrum", "block_matrices", "block_lower_bound",
            "allowed_m"]
 
@@ -104,6 +115,8 @@ class AxisymSpectrum:
         ∫ |f|² ρ√g_tt dt = 1 (ψ = f e^{imφ}/√(2π) then has unit norm: ``evaluate``).
     resolution : basis functions per block (n).
     tail : the largest coefficient tail of the k returned eigenvectors (convergence gauge).
+    info : what was used: ``fields`` (:meth:`Fields.to_dict`) and ``gauge``, and with a
+        magnetic field ``flux_quanta`` (q∮B dA/2πħ) and ``pole_charges`` (σ at the ends).
     """
 
     eigenvalues: np.ndarray
@@ -118,6 +131,7 @@ class AxisymSpectrum:
     tail: float
     m_max: float
     _basis: _PoleBasis | _FourierBasis = field(repr=False)
+    info: dict = field(default_factory=dict)
 
     @property
     def k(self) -> int:
@@ -227,15 +241,26 @@ def _tail(c: np.ndarray) -> np.ndarray:
 
 def axisym_spectrum(manifold: Surface, spin: str | float | Fraction, k: int, *,
                     hbar: float = 1.0, mass: float = 1.0, resolution: int | None = None,
-                    spin_structure: str = "pp", m_max: float | None = None
+                    spin_structure: str = "pp", m_max: float | None = None,
+                    fields: Fields | Mapping | None = None, gauge: str = "north"
                     ) -> AxisymSpectrum:
-    """The k lowest levels of Ĥ = (ħ²/2m) D*D on a surface of revolution (module doc).
+    """The k lowest levels of Ĥ = (ħ²/2m) D*D (+ fields) on a surface of revolution (module
+    doc).
 
     ``resolution`` is the number of basis functions per block (None: 48, doubled while the
     eigenvectors are not converged). ``m_max`` fixes the blocks to |m| ≤ m_max instead of the
     automatic, guaranteed range (for checks). ``spin_structure`` (torus-like surfaces,
     half-integer s): "pp" (default), "pa", "ap", "aa" — t-letter then φ-letter, 'a' =
     antiperiodic in the frame (e_t, e_φ); "aa" is the one induced from R³.
+
+    ``fields`` (:class:`~curvedspin.quantum.fields.Fields`): a charge in a magnetic field
+    invariant under the rotation (a uniform ``flux`` N or a ``field`` formula B(t)) adds
+    (q/ħ)A_φ(t) to the azimuthal charge, sω_φ → sω_φ + (q/ħ)A_φ, and the potential, ξR and
+    da Costa terms are added to the blocks (:mod:`.axisym_fields`). Haldane's sphere:
+    ħ²[l(l + 1) − Q²]/(2mR²), Q = s + N/2 (s > 0 and N > 0 add), l = |Q|, |Q| + 1, …,
+    (2l + 1)-fold, to rounding. ``gauge`` "north" (A_φ = 0 at the first end, default) or
+    "south" (at the last): the same spectrum, m shifted by N. None or trivial fields run the
+    field-free code unchanged (bit-identical results).
     """
     s = parse_spin(spin)
     if isinstance(k, bool) or int(k) != k or k < 1:
@@ -250,23 +275,38 @@ def axisym_spectrum(manifold: Surface, spin: str | float | Fraction, k: int, *,
         spin_structure = spin_structure.strip().lower()
     profile = _Profile(manifold)
     _check_spin_structure(profile, s, spin_structure)
+    fields = None if fields is None else make_fields(fields)
+    coupling = make_coupling(profile, s, fields, gauge=gauge, hbar=hbar, mass=mass)
+    info = {"fields": (fields or Fields()).to_dict(), "gauge": gauge}
+    if coupling is not None:
+        info.update(coupling.info)
+        info["pole_charges"] = [str(c) for c in coupling.pole_charges]
     n = DEFAULT_RESOLUTION if resolution is None else int(resolution)
     with one_blas_thread():
         while True:
-            result = _solve(profile, s, k, n, spin_structure, m_max, hbar, mass)
+            result = _solve(profile, s, k, n, spin_structure, m_max, hbar, mass, coupling)
             if resolution is not None or result.tail <= TAIL_TOLERANCE or n >= MAX_RESOLUTION:
+                result.info = info
                 return result
             n = min(2 * n, MAX_RESOLUTION)
 
 
 def _solve(profile: _Profile, s: Fraction, k: int, n: int, spin_structure: str,
-           m_max: float | None, hbar: float, mass: float) -> AxisymSpectrum:
-    basis = _make_basis(profile, s, spin_structure, n)
+           m_max: float | None, hbar: float, mass: float,
+           field_coupling: FieldCoupling | None = None) -> AxisymSpectrum:
+    coupling = _Coupling(profile, s) if field_coupling is None else field_coupling
+    basis = _make_basis(profile, s, spin_structure, n, coupling)
     offset = _m_offset(profile, s, spin_structure)
     blocks: dict[Fraction, tuple[np.ndarray, np.ndarray]] = {}
+    # a lower bound of the scalar term W (0 without one): block m's levels are ≥ B(m) + w_low
+    # (B the joint minimum of (m − σ)²/ρ² + W − w_low), so the pencils are shifted by −w_low
+    # more to stay positive definite
+    w_low = coupling.w_low
 
     def shift(m: Fraction) -> float:
-        return profile.sigma0 + _lower_bound(profile, s, m)
+        if field_coupling is None:
+            return profile.sigma0 + _lower_bound(profile, coupling, m)
+        return profile.sigma0 + _lower_bound(profile, coupling, m) - w_low
 
     def kth() -> float:
         vals = np.concatenate([w for w, _ in blocks.values()]) if blocks else np.empty(0)
@@ -280,8 +320,9 @@ def _solve(profile: _Profile, s: Fraction, k: int, n: int, spin_structure: str,
         if sum(len(w) for w, _ in blocks.values()) < k:
             raise AxisymError(f"|m| ≤ {m_max} gives fewer than k = {k} levels")
     else:
-        # the core |m| ≤ |s| max|ω_φ| + 1, beyond which B(m) grows monotonically outward
-        edge = abs(float(s)) * profile.omega_max
+        # the core |m| ≤ max|σ| + 1 (σ = sω_φ + qA_φ/ħ), beyond which B(m) grows
+        # monotonically outward
+        edge = coupling.sigma_max
         add(_lattice(offset, edge + 1))
         open_side = {1: True, -1: True}
         while open_side[1] or open_side[-1]:
@@ -294,7 +335,8 @@ def _solve(profile: _Profile, s: Fraction, k: int, n: int, spin_structure: str,
             for side, m in ((1, max(blocks) + 1), (-1, min(blocks) - 1)):
                 if not open_side[side]:
                     continue
-                if abs(float(m)) > edge and _BOUND_SAFETY * _lower_bound(profile, s, m) > bound:
+                low = _BOUND_SAFETY * _lower_bound(profile, coupling, m) + w_low
+                if abs(float(m)) > edge and low > bound:
                     open_side[side] = False
                 else:
                     step.append(m)

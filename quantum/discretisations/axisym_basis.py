@@ -20,8 +20,9 @@ the embedding (restricting the spinors of R³) is "aa". The choice matters only 
 half-integer s: integer s (a line bundle, not a spinor) requires "pp".
 
 **Basis (poles).** Near a pole f ∼ r^{|m_eff|}·(analytic), m_eff = m − sω_φ(pole): m + s at
-the first end, m − s at the last (integers, since m ∈ s + ℤ). With x ∈ [−1, 1] linear in t,
-and b = |m + s|, a = |m − s|, the Galerkin basis is
+the first end, m − s at the last (integers, since m ∈ s + ℤ; a magnetic field adds its pole
+values of qA_φ/ħ to sω_φ, :mod:`.axisym_fields`). With x ∈ [−1, 1] linear in t, and
+b = |m + s|, a = |m − s|, the Galerkin basis is
 
     f_j(x) = (1 − x)^a (1 + x)^b p_j(x),   j = 0 … n−1,
 
@@ -194,6 +195,29 @@ def _leggauss(n: int) -> tuple[np.ndarray, np.ndarray]:
     return x, w
 
 
+class _Coupling:
+    """The azimuthal charge σ = sω_φ of the spin alone, no scalar term: the plain Ĥ.
+    :class:`.axisym_fields.FieldCoupling` adds a charge's (q/ħ)A_φ to σ and a scalar term W
+    (units of ħ²/2m) to the blocks. ``pole_charges``: σ's limits at the first and the last
+    end (f ∼ r^{|m − σ|} there); ``bound_sigma``, ``bound_w``: σ and W − w_low at the bound
+    samples; ``sigma_max`` = max |σ|; ``w_low`` ≤ 0, a lower bound of W."""
+
+    scalar = False
+    w_low = 0.0
+    bound_w: np.ndarray | None = None
+
+    def __init__(self, profile: _Profile, spin: Fraction) -> None:
+        self.spin = spin
+        self.pole_charges = (-spin, spin)
+        self.bound_sigma = float(spin) * profile.bound_omega
+        self.sigma_max = abs(float(spin)) * profile.omega_max
+
+    def on_grid(self, kind: str, nq: int, t: np.ndarray, om: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray | None]:
+        """σ and W (None: no scalar term) at the quadrature nodes t of grid (kind, nq)."""
+        return float(self.spin) * om, None
+
+
 # ---------------------------------------------------------------------------- bases
 def _jacobi_orthonormal(n: int, alpha: float | np.ndarray, beta: float | np.ndarray,
                         x: np.ndarray, derivative: bool = True
@@ -253,12 +277,16 @@ def _jacobi_orthonormal(n: int, alpha: float | np.ndarray, beta: float | np.ndar
 class _PoleBasis:
     """f_j = (1 − x)^a (1 + x)^b p_j^{(2a+1, 2b+1)}(x), x = 2(t − t_0)/L − 1 (module doc)."""
 
-    def __init__(self, profile: _Profile, spin: Fraction, n: int) -> None:
+    def __init__(self, profile: _Profile, spin: Fraction, n: int,
+                 coupling: _Coupling | None = None) -> None:
         self.profile, self.spin, self.n = profile, spin, n
+        self.coupling = _Coupling(profile, spin) if coupling is None else coupling
 
     def exponents(self, m: Fraction) -> tuple[int, int]:
-        """(a, b) = (|m − s|, |m + s|): the regularity at the last / first pole."""
-        a, b = abs(m - self.spin), abs(m + self.spin)
+        """(a, b) = (|m − σ(t_1)|, |m − σ(t_0)|): the regularity at the last / first pole
+        (|m − s|, |m + s| for the spin alone; a field adds its pole values of qA_φ/ħ)."""
+        first, last = self.coupling.pole_charges
+        a, b = abs(m - last), abs(m - first)
         if a.denominator != 1 or b.denominator != 1:
             raise AxisymError(f"m = {m} is not in s + ℤ (s = {self.spin})")
         return int(a), int(b)
@@ -302,8 +330,9 @@ class _PoleBasis:
         """``matrices`` of several blocks: one quadrature grid (the largest they need; more
         Gauss nodes only integrate more accurately) and one batched basis evaluation."""
         nq = max(self.quadrature_size(m) for m in ms)
-        x, _, wt, rho, sg, om = self.profile.grid("legendre", nq)
-        return [_assemble(F, dF, wt, rho, sg, om, float(m), float(self.spin))
+        x, t, wt, rho, sg, om = self.profile.grid("legendre", nq)
+        sig, w = self.coupling.on_grid("legendre", nq, t, om)
+        return [_assemble(F, dF, wt, rho, sg, sig, float(m), w)
                 for m, (F, dF) in zip(ms, self.values_many(ms, x, derivative=True),
                                       strict=True)]
 
@@ -318,8 +347,10 @@ class _PoleBasis:
 class _FourierBasis:
     """Real Fourier modes in τ = 2π(t − t_0)/L: integer ('p') or half-integer ('a') k."""
 
-    def __init__(self, profile: _Profile, spin: Fraction, antiperiodic: bool, n: int) -> None:
+    def __init__(self, profile: _Profile, spin: Fraction, antiperiodic: bool, n: int,
+                 coupling: _Coupling | None = None) -> None:
         self.profile, self.spin = profile, spin
+        self.coupling = _Coupling(profile, spin) if coupling is None else coupling
         L = profile.L
         if antiperiodic:
             kmax = max(1, n // 2)
@@ -359,9 +390,11 @@ class _FourierBasis:
 
     def matrices_many(self, ms: list[Fraction]
                       ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        x, _, wt, rho, sg, om = self.profile.grid("uniform", self.quadrature_size(ms[0]))
+        nq = self.quadrature_size(ms[0])
+        x, t, wt, rho, sg, om = self.profile.grid("uniform", nq)
+        sig, w = self.coupling.on_grid("uniform", nq, t, om)
         F, dF = self.values(ms[0], x, derivative=True)
-        return [_assemble(F, dF, wt, rho, sg, om, float(m), float(self.spin)) for m in ms]
+        return [_assemble(F, dF, wt, rho, sg, sig, float(m), w) for m in ms]
 
     def to_x(self, t: np.ndarray) -> np.ndarray:
         p = self.profile
@@ -369,10 +402,15 @@ class _FourierBasis:
 
 
 def _assemble(F: np.ndarray, dF: np.ndarray, wt: np.ndarray, rho: np.ndarray, sg: np.ndarray,
-              om: np.ndarray, m: float, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """∫ f_i' f_j' ρ/√g_tt, ∫ f_i f_j (m − sω_φ)² √g_tt/ρ, ∫ f_i f_j ρ√g_tt (all dt)."""
+              sig: np.ndarray, m: float, w: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """∫ f_i' f_j' ρ/√g_tt, ∫ f_i f_j [(m − σ)² √g_tt/ρ + W ρ√g_tt], ∫ f_i f_j ρ√g_tt (all
+    dt), σ = sω_φ (+ qA_φ/ħ) the azimuthal charge and W the scalar term (if any), both at
+    the nodes."""
     K = (dF * (wt * rho / sg)[:, None]).T @ dF
-    V = (F * (wt * (m - s * om) ** 2 * sg / rho)[:, None]).T @ F
+    V = (F * (wt * (m - sig) ** 2 * sg / rho)[:, None]).T @ F
+    if w is not None:
+        V = V + (F * (wt * w * rho * sg)[:, None]).T @ F
     M = (F * (wt * rho * sg)[:, None]).T @ F
     return 0.5 * (K + K.T), 0.5 * (V + V.T), 0.5 * (M + M.T)
 
@@ -413,25 +451,29 @@ def _lattice(offset: Fraction, m_max: float) -> list[Fraction]:
     return [offset + j for j in range(lo, hi + 1)]
 
 
-def _lower_bound(profile: _Profile, spin: Fraction, m: Fraction) -> float:
-    """min_t (m − sω_φ)²/ρ² over the samples (without ħ²/2m): E_min(m) ≥ this."""
-    return float(np.min((float(m) - float(spin) * profile.bound_omega) ** 2
-                        / profile.bound_rho2))
+def _lower_bound(profile: _Profile, coupling: _Coupling, m: Fraction) -> float:
+    """min_t [(m − σ)²/ρ² + W − w_low] over the samples (without ħ²/2m; σ = sω_φ and W = 0
+    for the spin alone): E_min(m) ≥ this + ``coupling.w_low``, the lower bound of W."""
+    if coupling.bound_w is None:
+        return float(np.min((float(m) - coupling.bound_sigma) ** 2 / profile.bound_rho2))
+    return float(np.min((float(m) - coupling.bound_sigma) ** 2 / profile.bound_rho2
+                        + coupling.bound_w))
 
 
 def block_lower_bound(manifold: Surface, spin: str | float | Fraction, m: float, *,
                       hbar: float = 1.0, mass: float = 1.0) -> float:
     """B(m) = (ħ²/2m) min_t (m − sω_φ)²/ρ²: no eigenvalue of block m lies below it."""
     s = parse_spin(spin)
-    return hbar**2 / (2 * mass) * _lower_bound(_Profile(manifold), s, Fraction(m))
+    profile = _Profile(manifold)
+    return hbar**2 / (2 * mass) * _lower_bound(profile, _Coupling(profile, s), Fraction(m))
 
 
 # ---------------------------------------------------------------------------- blocks
-def _make_basis(profile: _Profile, spin: Fraction, spin_structure: str, n: int
-                ) -> _PoleBasis | _FourierBasis:
+def _make_basis(profile: _Profile, spin: Fraction, spin_structure: str, n: int,
+                coupling: _Coupling | None = None) -> _PoleBasis | _FourierBasis:
     if profile.periodic:
-        return _FourierBasis(profile, spin, spin_structure[0] == "a", n)
-    return _PoleBasis(profile, spin, n)
+        return _FourierBasis(profile, spin, spin_structure[0] == "a", n, coupling)
+    return _PoleBasis(profile, spin, n, coupling)
 
 
 def block_matrices(manifold: Surface, spin: str | float | Fraction, m: float, n: int, *,

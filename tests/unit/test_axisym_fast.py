@@ -229,7 +229,8 @@ def test_axisym_command_imports_neither_sympy_nor_matplotlib():
     sphere_obj, torus_obj = report["out"]
     assert set(sphere_obj) == {"surface", "params", "spin", "method", "resolution", "dof",
                                "eigenvalues", "exact", "multiplets", "timings",
-                               "spin_structure", "m", "dimension"}
+                               "spin_structure", "m", "dimension", "charge", "flux",
+                               "field", "potential", "ordering", "xi"}
     assert sphere_obj["method"] == "axisym" and sphere_obj["params"] == {"radius": 1.0}
     assert set(sphere_obj["timings"]) == {"assemble_s", "solve_s"}
     assert [m["multiplicity"] for m in sphere_obj["multiplets"]] == [3, 5, 7, 9, 11, 13]
