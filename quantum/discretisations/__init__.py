@@ -8,6 +8,9 @@
   spheroid: 10·4^L + 2 vertices) or cells across the first coordinate (the others).
 * ``axisym`` — the spectral azimuthal-block solver for surfaces of revolution
   (:mod:`.axisym`); resolution = basis functions per block (None: automatic).
+
+External fields and ordering terms (:class:`~curvedspin.quantum.fields.Fields`) enter the
+grid and mesh bundles through one mechanism, :mod:`.fields_bundle`.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ if TYPE_CHECKING:
     from curvedspin.classical.geometry import Manifold
 
     from ..bundle import DiscreteBundle
+    from ..fields import Fields
 
 # the discretisation modules are imported when first used: grid and surface_mesh need the
 # symbolic geometry (sympy), so the mesh-file path starts without it; mesh (and the bundle,
@@ -27,7 +31,8 @@ if TYPE_CHECKING:
 _LAZY = {"GridError": "grid", "grid_bundle": "grid", "grid_shape": "grid",
          "mesh_surface": "surface_mesh", "surface_mesh_bundle": "surface_mesh",
          "MeshError": "mesh", "TriangleMesh": "mesh", "geodesic_sphere": "mesh",
-         "icosphere": "mesh", "mesh_bundle": "mesh"}
+         "icosphere": "mesh", "mesh_bundle": "mesh", "mesh_fields": "fields_bundle",
+         "edge_phases": "fields_bundle"}
 
 
 def __getattr__(name: str):
@@ -40,7 +45,7 @@ def __getattr__(name: str):
 __all__ = ["METHODS", "DEFAULT_RESOLUTION", "DiscretisationError", "discretise",
            "default_resolution", "estimate_dof", "grid_bundle", "mesh_bundle", "mesh_surface",
            "surface_mesh_bundle", "icosphere", "geodesic_sphere", "TriangleMesh", "GridError",
-           "MeshError"]
+           "MeshError", "mesh_fields", "edge_phases"]
 
 METHODS = ("grid", "mesh", "axisym")
 DEFAULT_RESOLUTION = {"grid": 128, "mesh": 6, "mesh-structured": 96}
@@ -83,8 +88,15 @@ def estimate_dof(manifold: Manifold | None, method: str, resolution: int) -> int
 
 
 def discretise(manifold: Manifold, method: str, resolution: int | None = None,
-               spin_structure: str | None = None) -> DiscreteBundle:
-    """The bundle of ``manifold`` by ``method`` (grid or mesh) at ``resolution``."""
+               spin_structure: str | None = None, fields: Fields | None = None, *,
+               hbar: float = 1.0, mass: float = 1.0) -> DiscreteBundle:
+    """The bundle of ``manifold`` by ``method`` (grid or mesh) at ``resolution``.
+
+    ``fields`` (:class:`~curvedspin.quantum.fields.Fields`) fill the bundle's ``phases`` and
+    ``potential`` (:mod:`.fields_bundle`); the potential is stored in energy units, so it
+    needs ``hbar`` and ``mass`` (the ordering terms carry ħ²/2m) — pass the values the
+    bundle will be assembled with. None or trivial fields give the plain bundle.
+    """
     if method not in ("grid", "mesh"):
         raise DiscretisationError(f"method {method!r} does not produce a bundle "
                                   "(grid and mesh do)")
@@ -93,8 +105,10 @@ def discretise(manifold: Manifold, method: str, resolution: int | None = None,
 
     res = default_resolution(manifold, method) if resolution is None else int(resolution)
     if method == "grid":
-        bundle = grid_bundle(manifold, res, spin_structure=spin_structure)
+        bundle = grid_bundle(manifold, res, spin_structure=spin_structure, fields=fields,
+                             hbar=hbar, mass=mass)
     else:
-        bundle = surface_mesh_bundle(manifold, res, spin_structure)
+        bundle = surface_mesh_bundle(manifold, res, spin_structure, fields, hbar=hbar,
+                                     mass=mass)
     bundle.info["resolution"] = res
     return bundle

@@ -17,6 +17,7 @@ s this makes ψ antiperiodic in u² (e^{2πis} = −1), matching m ∈ s + ℤ o
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,10 +25,14 @@ from curvedspin.classical.errors import InputError
 from curvedspin.classical.geometry import Manifold
 
 from ..bundle import DiscreteBundle
+from ..fields import Fields
+
+if TYPE_CHECKING:
+    from .fields_bundle import FaceComplex, FaceQuadrature
 
 __all__ = ["grid_bundle", "grid_shape", "spin_structure_lifts", "GridError",
            "SPIN_STRUCTURES", "ORTHOGONALITY_TOLERANCE", "plaquette_holonomy",
-           "grid_total_holonomy"]
+           "grid_total_holonomy", "grid_face_complex", "grid_face_quadrature"]
 
 ORTHOGONALITY_TOLERANCE = 1e-10
 _QUAD = 4  # Gauss–Legendre points per cell side: exact enough for every smooth metric here
@@ -110,13 +115,17 @@ def grid_shape(manifold: Manifold, n1: int) -> tuple[int, int]:
 
 
 def grid_bundle(manifold: Manifold, n1: int, n2: int | None = None,
-                spin_structure: str | None = None) -> DiscreteBundle:
+                spin_structure: str | None = None, fields: Fields | None = None, *,
+                hbar: float = 1.0, mass: float = 1.0) -> DiscreteBundle:
     """The finite-volume bundle on an n1 × n2 cell grid of an orthogonal chart.
 
     The second coordinate must be periodic; the first is periodic (torus-like), or its ends
     are poles (closed off, no node there) or boundaries (Dirichlet: ψ = 0 on the boundary
     face, through a ghost node per boundary cell). Non-orthogonal charts are refused with a
-    pointer to the mesh method. ``n2`` defaults to :func:`grid_shape`.
+    pointer to the mesh method. ``n2`` defaults to :func:`grid_shape`. ``fields`` fill the
+    bundle's ``phases`` and ``potential`` (energy units, given ``hbar`` and ``mass``;
+    :mod:`.fields_bundle`): faces are the plaquettes and pole caps, fluxes by 4 × 4
+    Gauss–Legendre (:func:`grid_face_quadrature`), K and H exact at the nodes.
     """
     m = manifold
     if m.dim != 2 or m.domain is None:
@@ -191,7 +200,7 @@ def grid_bundle(manifold: Manifold, n1: int, n2: int | None = None,
     angles.append(rho2.ravel())
 
     xyz = m.embed(U1, U2).reshape(-1, 3) if m.embedding is not None else np.zeros((n1 * n2, 3))
-    mass = area.ravel()
+    cell_mass = area.ravel()
     coords = np.stack([U1, U2], -1).reshape(-1, 2)
     dirichlet = None
     # boundary ends of a non-periodic u¹: a ghost node on each boundary face, held at ψ = 0
@@ -211,16 +220,30 @@ def grid_bundle(manifold: Manifold, n1: int, n2: int | None = None,
         gu = np.concatenate([np.stack([np.full(n2, e), c2], -1) for e in ghosts])
         gxyz = m.embed(gu[:, 0], gu[:, 1]) if m.embedding is not None else np.zeros((n_ghost, 3))
         xyz = np.concatenate([xyz, gxyz])
-        mass = np.concatenate([mass, np.full(n_ghost, np.min(mass))])
+        cell_mass = np.concatenate([cell_mass, np.full(n_ghost, np.min(cell_mass))])
         coords = np.concatenate([coords, gu])
         dirichlet = np.concatenate([np.zeros(n1 * n2, bool), np.ones(n_ghost, bool)])
-    return DiscreteBundle(
-        xyz=xyz, mass=mass, edges=np.concatenate(edges), weights=np.concatenate(weights),
+    bundle = DiscreteBundle(
+        xyz=xyz, mass=cell_mass, edges=np.concatenate(edges), weights=np.concatenate(weights),
         angles=np.concatenate(angles), dirichlet=dirichlet,
         info={"method": "grid", "shape": (n1, n2), "coords": coords,
               "spin_structure": spin_structure or "pp", "periodic": bool(m.periodic[0]),
               "poles": tuple(not m.periodic[0] and _is_pole(m, e) for e in (lo1, hi1))},
     )
+    if fields is None or fields.trivial:
+        return bundle
+    from .fields_bundle import apply_fields, chart_mean_curvature
+
+    def curvatures() -> tuple[np.ndarray, np.ndarray]:
+        u = bundle.info["coords"]
+        return m.gaussian_curvature_at(u[:, 0], u[:, 1]), chart_mean_curvature(m, *u.T)
+
+    closed = m.periodic[0] or all(bundle.info["poles"])
+    return apply_fields(bundle, fields, hbar=hbar, mass=mass,
+                        complex_=lambda: grid_face_complex(bundle),
+                        quadrature=lambda: grid_face_quadrature(m, bundle),
+                        curvatures=curvatures, coords=coords, manifold=m,
+                        surface_area=None if closed else m.integrate())
 
 
 def plaquette_holonomy(bundle: DiscreteBundle) -> np.ndarray:
@@ -266,3 +289,76 @@ def plaquette_holonomy(bundle: DiscreteBundle) -> np.ndarray:
 def grid_total_holonomy(bundle: DiscreteBundle) -> float:
     """Σ of :func:`plaquette_holonomy`: 2πχ on a closed surface."""
     return float(np.sum(plaquette_holonomy(bundle)))
+
+
+def grid_face_complex(bundle: DiscreteBundle) -> FaceComplex:
+    """The plaquettes (cell centres (i, j), (i+1, j), (i+1, j+1), (i, j+1), counter-clockwise
+    in (u¹, u²), the frame's orientation) and pole caps of a grid bundle as signed cycles of
+    its edges (:class:`~.fields_bundle.FaceComplex`; the loops of :func:`plaquette_holonomy`).
+
+    Edge layout of :func:`grid_bundle`: u¹-links (i, j)–(i+1, j) first, number i·n2 + j,
+    then u²-links (i, j)–(i, j+1), number E1 + i·n2 + j; ghost links belong to no face.
+    """
+    from .fields_bundle import FaceComplex
+
+    n1, n2 = bundle.info["shape"]
+    periodic = bundle.info["periodic"]
+    E1 = n1 * n2 if periodic else (n1 - 1) * n2
+    i, j = np.meshgrid(np.arange(n1 if periodic else n1 - 1), np.arange(n2), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    # walking an edge (a, b) from a to b is against its transport b → a: sign −1
+    edge = [i * n2 + j, E1 + ((i + 1) % n1) * n2 + j, i * n2 + (j + 1) % n2, E1 + i * n2 + j]
+    sign = [-1, -1, 1, 1]
+    face = [np.arange(len(i))] * 4
+    nf = len(i)
+    north, south = bundle.info["poles"]
+    for at, row, sg in ((north, 0, -1), (south, n1 - 1, 1)):
+        if at:              # u² increasing round the low end of u¹, decreasing at the high
+            edge.append(E1 + row * n2 + np.arange(n2))
+            sign.append(sg)
+            face.append(np.full(n2, nf))
+            nf += 1
+    sign = [np.full(len(e), s) for e, s in zip(edge, sign, strict=True)]
+    return FaceComplex(face=np.concatenate(face), edge=np.concatenate(edge),
+                       sign=np.concatenate(sign), n_faces=nf, n_edges=len(bundle.edges))
+
+
+def grid_face_quadrature(manifold: Manifold, bundle: DiscreteBundle) -> FaceQuadrature:
+    """4 × 4 Gauss–Legendre points (weights · √g) on every face of
+    :func:`grid_face_complex`: a plaquette is [c¹_i, c¹_i + h1] × [c²_j, c²_j + h2] between
+    cell centres, a pole cap the strip between the pole and the first (last) row of centres,
+    split at the cell faces in u². Error O(h⁸) per face for a smooth field: far below the
+    grid's O(h²). Coordinates are wrapped into the domain (a periodic chart's formula is read
+    on the surface, not beyond the seam)."""
+    from .fields_bundle import FaceQuadrature
+
+    m = manifold
+    n1, n2 = bundle.info["shape"]
+    (lo1, hi1), (lo2, hi2) = m.domain
+    h1, h2 = (hi1 - lo1) / n1, (hi2 - lo2) / n2
+    c1 = lo1 + (np.arange(n1) + 0.5) * h1
+    c2 = lo2 + (np.arange(n2) + 0.5) * h2
+    rows = n1 if bundle.info["periodic"] else n1 - 1
+    boxes = [(np.repeat(c1[:rows], n2), np.repeat(c1[:rows] + h1, n2),
+              np.tile(c2, rows), np.tile(c2 + h2, rows))]
+    north, south = bundle.info["poles"]
+    edges2 = lo2 + np.arange(n2) * h2
+    for at, a, b in ((north, lo1, c1[0]), (south, c1[-1], hi1)):
+        if at:
+            boxes.append((np.full(n2, a), np.full(n2, b), edges2, edges2 + h2))
+    a1, b1, a2, b2 = (np.concatenate(x) for x in zip(*boxes, strict=True))
+    face = np.concatenate([np.arange(rows * n2)] + [rows * n2 + k + np.zeros(n2, int)
+                                                    for k in range(len(boxes) - 1)])
+    x1, w1 = _gauss(a1, b1)
+    x2, w2 = _gauss(a2, b2)
+    u1 = np.broadcast_to(x1[:, :, None], x1.shape + (_QUAD,)).reshape(len(face), -1)
+    u2 = np.broadcast_to(x2[:, None, :], x1.shape + (_QUAD,)).reshape(len(face), -1)
+    w = (w1[:, :, None] * w2[:, None, :]).reshape(len(face), -1)
+    for u, (lo, hi), per in ((u1, (lo1, hi1), m.periodic[0]), (u2, (lo2, hi2), True)):
+        if per:
+            u[...] = lo + np.mod(u - lo, hi - lo)
+    weight = (w * m.volume_element_at(u1, u2)).ravel()
+    u = np.stack([u1.ravel(), u2.ravel()], 1)
+    xyz = m.embed(u[:, 0], u[:, 1]) if m.embedding is not None else np.zeros((len(u), 3))
+    return FaceQuadrature(face=np.repeat(face, u1.shape[1]), weight=weight, coords=u,
+                          xyz=xyz)

@@ -28,18 +28,20 @@ from functools import cached_property
 
 import numpy as np
 
-from curvedspin.classical.errors import InputError
-
 from ..bundle import DiscreteBundle
-from .mesh_checks import _edge_problem, _fans_per_vertex, _row_keys
+from ..fields import Fields
+from .mesh_checks import (
+    MeshError,
+    _check_face_holonomies,
+    _edge_problem,
+    _fans_per_vertex,
+    _row_keys,
+    check_spin_structure,
+)
 
 __all__ = ["TriangleMesh", "MeshError", "icosphere", "geodesic_sphere", "mesh_bundle",
            "face_holonomy",
            "total_holonomy", "check_spin_structure"]
-
-
-class MeshError(InputError):
-    """A mesh that cannot be used (one-line message naming the problem)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -382,10 +384,13 @@ def _lift_spin_structure(mesh: TriangleMesh, rho_he: np.ndarray, K_f: np.ndarray
     return lifted, bool(np.all(dev[roots][constrained[roots]] % 2 == 0))
 
 
-def mesh_bundle(mesh: TriangleMesh) -> DiscreteBundle:
+def mesh_bundle(mesh: TriangleMesh, fields: Fields | None = None, *, hbar: float = 1.0,
+                mass: float = 1.0) -> DiscreteBundle:
     """The cotan / Levi-Civita bundle of an oriented triangle mesh (validated first).
 
     Boundary vertices are Dirichlet nodes (ψ = 0): the particle is confined to the surface.
+    ``fields`` (formulas in x, y, z) fill ``phases`` and ``potential`` (energy units, given
+    ``hbar`` and ``mass``): :func:`~.fields_bundle.mesh_fields`.
     """
     mesh.validate()
     tail, head, twin = mesh.tails, mesh.heads, mesh.twin
@@ -424,37 +429,21 @@ def mesh_bundle(mesh: TriangleMesh) -> DiscreteBundle:
     if spinor_ok:
         _check_face_holonomies(lifted[edge_of_he] * sign_he, K_f, constrained,
                                mesh.euler_characteristic)
-    mass = np.bincount(mesh.faces.reshape(-1), weights=np.repeat(mesh.face_areas / 3, 3),
-                       minlength=mesh.n_vertices)
-    return DiscreteBundle(
-        xyz=mesh.vertices, mass=mass, edges=edges, weights=weights, angles=lifted,
+    areas = np.bincount(mesh.faces.reshape(-1), weights=np.repeat(mesh.face_areas / 3, 3),
+                        minlength=mesh.n_vertices)
+    bundle = DiscreteBundle(
+        xyz=mesh.vertices, mass=areas, edges=edges, weights=weights, angles=lifted,
         dirichlet=boundary if boundary.any() else None, spinor_ok=spinor_ok,
         info={"method": "mesh", "faces": mesh.faces, "face_curvature": K_f,
               "constrained_faces": constrained, "halfedge_edge": edge_of_he,
               "halfedge_sign": sign_he, "euler_characteristic": mesh.euler_characteristic,
               "closed": mesh.is_closed, "corner_offsets": mesh.offsets},
     )
+    if fields is None or fields.trivial:
+        return bundle
+    from .fields_bundle import mesh_fields
 
-
-def _check_face_holonomies(rho_he: np.ndarray, K_f: np.ndarray, constrained: np.ndarray,
-                           chi: int, tol: float = 1e-9) -> None:
-    """e^{is·hol_f} = e^{isK_f} on every constrained face at s = 1/2 (hence for every
-    half-integer s)."""
-    hol = rho_he.reshape(-1, 3).sum(axis=1)
-    bad = (np.abs(np.exp(0.5j * hol) - np.exp(0.5j * K_f)) > tol) & constrained
-    if np.any(bad):
-        f = int(np.flatnonzero(bad)[0])
-        raise MeshError(f"no spin structure: the holonomy of face {f} is {hol[f]:.6g}, "
-                        f"not its curvature {K_f[f]:.6g} modulo 4π (χ = {chi})")
-
-
-def check_spin_structure(bundle: DiscreteBundle, tol: float = 1e-9) -> None:
-    """Raise MeshError, naming the face, unless every face holonomy of e^{isρ} is e^{isK_f}
-    for half-integer s (i.e. the lifted angles are a spin structure)."""
-    e, s = bundle.info["halfedge_edge"], bundle.info["halfedge_sign"]
-    _check_face_holonomies(s * bundle.angles[e], bundle.info["face_curvature"],
-                           bundle.info["constrained_faces"],
-                           bundle.info["euler_characteristic"], tol)
+    return mesh_fields(bundle, mesh, fields, hbar=hbar, mass=mass)
 
 
 def face_holonomy(bundle: DiscreteBundle) -> np.ndarray:

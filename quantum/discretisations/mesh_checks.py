@@ -1,7 +1,8 @@
-"""Combinatorial checks of a triangle mesh, named for the first problem they find: edges of
-more than two faces or of inconsistent orientation, non-manifold vertices (several fans),
-and a fast row key for duplicate faces. Used by
-:meth:`curvedspin.quantum.discretisations.mesh.TriangleMesh.validate`.
+"""Checks of a triangle mesh, named for the first problem they find: edges of more than two
+faces or of inconsistent orientation, non-manifold vertices (several fans), and a fast row
+key for duplicate faces (used by
+:meth:`curvedspin.quantum.discretisations.mesh.TriangleMesh.validate`); and the check that a
+mesh bundle's lifted angles are a spin structure (:func:`check_spin_structure`).
 """
 
 from __future__ import annotations
@@ -10,8 +11,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from curvedspin.classical.errors import InputError
+
 if TYPE_CHECKING:
+    from ..bundle import DiscreteBundle
     from .mesh import TriangleMesh
+
+
+class MeshError(InputError):
+    """A mesh that cannot be used (one-line message naming the problem)."""
 
 
 def _edge_problem(tail: np.ndarray, head: np.ndarray, n: int) -> str:
@@ -67,3 +75,24 @@ def _row_keys(rows: np.ndarray, base: int) -> np.ndarray:
             key = key * base + col
         return key
     return np.unique(rows, axis=0, return_inverse=True)[1].ravel()
+
+
+def _check_face_holonomies(rho_he: np.ndarray, K_f: np.ndarray, constrained: np.ndarray,
+                           chi: int, tol: float = 1e-9) -> None:
+    """e^{is·hol_f} = e^{isK_f} on every constrained face at s = 1/2 (hence for every
+    half-integer s)."""
+    hol = rho_he.reshape(-1, 3).sum(axis=1)
+    bad = (np.abs(np.exp(0.5j * hol) - np.exp(0.5j * K_f)) > tol) & constrained
+    if np.any(bad):
+        f = int(np.flatnonzero(bad)[0])
+        raise MeshError(f"no spin structure: the holonomy of face {f} is {hol[f]:.6g}, "
+                        f"not its curvature {K_f[f]:.6g} modulo 4π (χ = {chi})")
+
+
+def check_spin_structure(bundle: DiscreteBundle, tol: float = 1e-9) -> None:
+    """Raise MeshError, naming the face, unless every face holonomy of e^{isρ} is e^{isK_f}
+    for half-integer s (i.e. the lifted angles are a spin structure)."""
+    e, s = bundle.info["halfedge_edge"], bundle.info["halfedge_sign"]
+    _check_face_holonomies(s * bundle.angles[e], bundle.info["face_curvature"],
+                           bundle.info["constrained_faces"],
+                           bundle.info["euler_characteristic"], tol)

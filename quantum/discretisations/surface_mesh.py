@@ -26,6 +26,7 @@ import numpy as np
 from curvedspin.classical.geometry import Manifold
 
 from ..bundle import DiscreteBundle
+from ..fields import Fields
 from .grid import SPIN_STRUCTURES, GridError, grid_shape
 from .mesh import (
     MeshError,
@@ -190,11 +191,23 @@ def _flip_across_seam(bundle: DiscreteBundle, mesh: SurfaceMesh, axis: int) -> n
 
 
 def surface_mesh_bundle(manifold: Manifold, resolution: int,
-                        spin_structure: str | None = None) -> DiscreteBundle:
-    """The mesh bundle of a catalogue surface, with the requested spin structure."""
-    from dataclasses import replace
+                        spin_structure: str | None = None, fields: Fields | None = None, *,
+                        hbar: float = 1.0, mass: float = 1.0) -> DiscreteBundle:
+    """The mesh bundle of a catalogue surface, with the requested spin structure and
+    ``fields`` (formulas in the surface's coordinates and x, y, z; energy units given
+    ``hbar``, ``mass``: :func:`~.fields_bundle.mesh_fields`)."""
+    from .fields_bundle import mesh_fields
 
     mesh = mesh_surface(manifold, resolution)
+    bundle = _with_spin_structure(manifold, mesh, spin_structure)
+    return mesh_fields(bundle, mesh, fields, hbar=hbar, mass=mass, manifold=manifold)
+
+
+def _with_spin_structure(manifold: Manifold, mesh: SurfaceMesh,
+                         spin_structure: str | None) -> DiscreteBundle:
+    """The bundle of ``mesh`` with the requested spin structure (module docstring)."""
+    from dataclasses import replace
+
     bundle = mesh_bundle(mesh)
     bundle.info["coords"] = mesh.coords
     periodic = mesh.shape is not None
