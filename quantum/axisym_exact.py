@@ -11,6 +11,8 @@ from fractions import Fraction
 
 import numpy as np
 
+from curvedspin.classical.errors import InputError
+
 __all__ = ["AxisymExact"]
 
 
@@ -52,7 +54,8 @@ class AxisymExact:
                  mass: float = 1.0, resolution: int = 48, n_t: int | None = None,
                  n_phi: int | None = None, spin_structure: str = "pp",
                  phi_center: float = math.pi, t_center: float | None = None,
-                 prune: float = 0.0, fields=None, gauge: str = "north") -> None:
+                 prune: float = 0.0, fields=None, gauge: str = "north",
+                 packet_centre=None) -> None:
         from .discretisations.axisym import axisym_spectrum
 
         self.manifold, self.hbar = manifold, float(hbar)
@@ -82,6 +85,8 @@ class AxisymExact:
         self.xyz = manifold.embed(T, P)                                   # (n_t, n_phi, 3)
         self.offset = float(self.ms[0] - math.floor(self.ms[0]))
         psi0 = np.asarray(state(T, P), dtype=complex)
+        if spec.charge_potential is not None:
+            psi0 = self._to_gauge(psi0, T, P, packet_centre, fields, hbar)
         self._phase = np.exp(-1j * np.outer(np.array([float(m) for m in self.ms]), self.phi))
         tw, sign = self._chart_t(self.t, spin_structure)
         self.F = {m: sign[:, None] * spec.block_functions(float(m), tw) for m in self.ms}
@@ -107,6 +112,29 @@ class AxisymExact:
         self._Es = np.stack([self.E[m] for m in self.ms])               # (n_m, n)
         self._As = np.stack([self.a[m] for m in self.ms])               # (n_m, n)
         self._profile = self._profile_of(manifold)
+
+    def _to_gauge(self, psi0, T, P, centre, fields, hbar) -> np.ndarray:
+        """A packet given in the radial gauge of the charge's connection, in the
+        axisymmetric gauge of the blocks (:func:`~.packet_gauge.to_axisym_gauge`)."""
+        from .fields import evaluate_formula, make_fields
+        from .packet_gauge import to_axisym_gauge
+        from .packets import chart_centre
+
+        if centre is None:
+            raise InputError("a packet in a magnetic field needs its centre (packet_centre) "
+                             "to be carried to the blocks' gauge")
+        fields = make_fields(fields)
+        if fields.flux is not None:
+            area = float(np.sum(self.weights))
+            b = np.full(T.shape, 2 * math.pi * fields.flux / area)
+        else:
+            X = self.xyz
+            names = [str(c) for c in self.manifold.coords]
+            b = fields.charge / hbar * evaluate_formula(
+                fields.field, {"x": X[..., 0], "y": X[..., 1], "z": X[..., 2],
+                               names[0]: T, names[1]: P}, "field")
+        return to_axisym_gauge(psi0, self.manifold, chart_centre(self.manifold, centre), T, P,
+                               self.spectrum.charge_potential, b)
 
     def _chart_t(self, t: np.ndarray, spin_structure: str) -> tuple[np.ndarray, np.ndarray]:
         """t wrapped into the chart's domain (periodic t), and the sign that continues a

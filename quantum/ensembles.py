@@ -57,13 +57,18 @@ class Ensemble:
     weights: np.ndarray
 
 
-def _chart_rhs(manifold: Manifold, spin: float, mass: float) -> tuple[Callable, float]:
+def _chart_rhs(manifold: Manifold, spin: float, mass: float, fields=None
+               ) -> tuple[Callable, float]:
     """The batched Papapetrou right-hand side in the chart, z (5, N) → ż (5, N) flattened
-    (x¹, x², v¹, v², S_12 per member), and S_12 = s/2 of the physical spin s."""
+    (x¹, x², v¹, v², S_12 per member), and S_12 = s/2 of the physical spin s; with
+    ``fields`` (a compiled :class:`~curvedspin.classical.fields.SurfaceFields`) the Lorentz
+    force and −∇V are added."""
+    from curvedspin.classical.fields import chart_system
     from curvedspin.classical.mechanics import paper_spin
     from curvedspin.classical.papapetrou import papapetrou_system
 
-    ps = papapetrou_system(manifold)
+    ps = papapetrou_system(manifold) if fields is None else \
+        chart_system(manifold, 0, "papapetrou", fields)
     S12 = float(paper_spin(spin, 2)[0])
 
     def rhs(_t: float, y: np.ndarray) -> np.ndarray:
@@ -78,7 +83,8 @@ def _shoot(manifold: Manifold, centre: Sequence[float], xi: np.ndarray) -> tuple
     (coords (N, 2), xyz (N, 3)), the unit tangent of the radial geodesic there (frame
     components (N, 2)), and along it the Jacobi field G(r) (G'' + KG = 0, G(0) = 0,
     G'(0) = 1: the metric of geodesic polar coordinates is dr² + G²dϑ²) and the radial-gauge
-    connection f(r) = ∫_0^r K G dr' (ω = f dϑ), both at r = |ξ|."""
+    connection f(r) = ∫_0^r K G dr' (ω = f dϑ), both at r = |ξ|, and ∫_0^r G dr' (the
+    area of the geodesic disk over 2π: a uniform field's radial gauge A = B∫G dr dϑ)."""
     from scipy.integrate import solve_ivp
 
     from curvedspin.classical.papapetrou import papapetrou_system
@@ -88,26 +94,27 @@ def _shoot(manifold: Manifold, centre: Sequence[float], xi: np.ndarray) -> tuple
     ps = papapetrou_system(manifold)
 
     def rhs(_t: float, y: np.ndarray) -> np.ndarray:
-        z = y.reshape(8, n)
+        z = y.reshape(9, n)
         dz = np.empty_like(z)
         dz[:5] = np.asarray(ps.rhs(z[:5], 1.0), float)
         K = np.asarray(manifold.gaussian_curvature_at(z[0], z[1]), float) * np.ones(n)
         dz[5] = L * z[6]
         dz[6] = -L * K * z[5]
         dz[7] = L * K * z[5]
+        dz[8] = L * z[5]
         return dz.ravel()
 
     z0 = np.vstack([np.full(n, centre[0]), np.full(n, centre[1]), xi[:, 0], xi[:, 1],
-                    np.zeros(n), np.zeros(n), np.ones(n), np.zeros(n)])
+                    np.zeros(n), np.zeros(n), np.ones(n), np.zeros(n), np.zeros(n)])
     sol = solve_ivp(rhs, (0.0, 1.0), z0.ravel(), method="DOP853", rtol=1e-11, atol=1e-12)
     if not sol.success:
         raise SemiclassicalError(f"geodesic shooting failed: {sol.message}")
-    z = sol.y[:, -1].reshape(8, n)
+    z = sol.y[:, -1].reshape(9, n)
     u, v = z[:2].T, z[2:4].T
     tangent = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-300)
     # ξ = 0: the tangent is the centre's own direction of ξ (any; the sample is the centre)
     tangent[L == 0] = np.array([1.0, 0.0])
-    return u, _embed_many(manifold, u), tangent, z[5], z[7]
+    return u, _embed_many(manifold, u), tangent, z[5], z[7], z[8]
 
 
 def _embed_many(manifold: Manifold, u: np.ndarray) -> np.ndarray:
@@ -157,7 +164,8 @@ def _normal_points(n: int, dim: int, seed: int) -> np.ndarray:
 
 def wigner_ensemble(manifold: Manifold, spin: Fraction | float, at: Sequence[float],
                     heading: float, wavenumber: float, width: float, size: int, *,
-                    seed: int = 0, hbar: float = 1.0, mass: float = 1.0) -> Ensemble:
+                    seed: int = 0, hbar: float = 1.0, mass: float = 1.0,
+                    fields=None) -> Ensemble:
     """``size`` weighted initial conditions drawn from the packet's Wigner function.
 
     Positions: ξ ~ N(0, Δ²) in the tangent plane at the centre, placed at exp_c(ξ) by geodesic
@@ -168,7 +176,10 @@ def wigner_ensemble(manifold: Manifold, spin: Fraction | float, at: Sequence[flo
     plus ħη, η ~ N(0, 1/(4Δ²)) per direction: the Wigner function of a Gaussian amplitude of
     width Δ about its local wavevector (isotropic, so its transport from the centre is
     immaterial). Scrambled Sobol points and antithetic pairs (ξ, η), (−ξ, −η) keep the
-    sampling noise low (use a power of 2 for ``size``/2).
+    sampling noise low (use a power of 2 for ``size``/2). ``fields``
+    (:class:`~curvedspin.classical.fields.FieldSpec`): in a magnetic field the packet, built
+    in the radial gauge of the charge's connection too, has kinetic momentum
+    −qA_rad = −qB(∫_0^r G dr'/G) e_ϑ more (B at the centre: exact for a uniform field).
     """
     from curvedspin.classical.trajectory import check_start
 
@@ -189,8 +200,14 @@ def wigner_ensemble(manifold: Manifold, spin: Fraction | float, at: Sequence[flo
         X = np.cos(L / R)[:, None] * X0 + R * np.sin(L / R)[:, None] * (dirs @ E0.T)
         u = np.array([_sphere_coords(manifold, x) for x in X])
         G = R * np.sin(L / R)
+        disk = R**2 * (1 - np.cos(L / R))                  # ∫_0^r G dr'
+        # the radial geodesic's unit tangent at X, in the frame there
+        T = (-np.sin(L / R)[:, None] * X0 / R
+             + np.cos(L / R)[:, None] * (dirs @ E0.T))
+        tangent = np.einsum("pka,pk->pa", _frames_many(manifold, u), T)
+        tangent[L == 0] = np.array([1.0, 0.0])
     else:
-        u, X, _, G, _ = _shoot(manifold, u0, xi)
+        u, X, tangent, G, _, disk = _shoot(manifold, u0, xi)
     if np.any(G <= 0):
         raise SemiclassicalError("the packet is too wide: a radial geodesic reached a "
                                  "conjugate point within the sampled widths")
@@ -198,8 +215,33 @@ def wigner_ensemble(manifold: Manifold, spin: Fraction | float, at: Sequence[flo
     w = dens * np.where(L > 0, G / np.maximum(L, 1e-300), 1.0) \
         * np.exp(np.sum(xi**2, axis=1) / (2 * width**2))
     vel = hbar * (kvec + eta) / mass
+    qB = _centre_charge_field(manifold, u0, fields)
+    if qB:
+        # −qA_rad along e_ϑ = J (radial tangent): A_rad = B (∫G dr / G) e_ϑ
+        e_theta = np.stack([-tangent[:, 1], tangent[:, 0]], 1)
+        scale = np.where(L > 0, disk / np.maximum(G, 1e-300), 0.0)
+        vel = vel - (qB * scale)[:, None] * e_theta / mass
     E = _frames_many(manifold, u)
     return Ensemble(u, vel, X, np.einsum("pka,pa->pk", E, vel), w / np.sum(w))
+
+
+def _compiled(manifold: Manifold, fields):
+    """The classical fields compiled on the surface (None without fields)."""
+    if fields is None or fields.trivial:
+        return None
+    from curvedspin.classical.fields import surface_fields
+
+    return surface_fields(manifold, fields)
+
+
+def _centre_charge_field(manifold: Manifold, u0: np.ndarray, fields) -> float:
+    """qB at the chart point u0 (0 without a magnetic field)."""
+    sf = _compiled(manifold, fields)
+    if sf is None or not sf.magnetic:
+        return 0.0
+    if sf.uniform_qB is not None:
+        return float(sf.uniform_qB)
+    return float(np.asarray(sf.chart(0).local(np.asarray(u0, float)))[0])
 
 
 def _sphere_coords(manifold: Manifold, X: np.ndarray) -> np.ndarray:
@@ -210,14 +252,17 @@ def _sphere_coords(manifold: Manifold, X: np.ndarray) -> np.ndarray:
 
 def propagate_ensemble(manifold: Manifold, spin: Fraction | float, ensemble: Ensemble,
                        times: np.ndarray, *, hbar: float = 1.0, mass: float = 1.0,
-                       rtol: float = 1e-10) -> np.ndarray:
+                       rtol: float = 1e-10, fields=None) -> np.ndarray:
     """Positions in R³ of every member at ``times``: shape (len(times), N, 3).
 
     One batched DOP853 system (the members are independent, so the step control is shared
     but the accuracy is per component). Round spheres are integrated in R³ — m Ẍ =
     −(σħs/R³) X × Ẋ − m|Ẋ|²X/R² (σ = ±1 as e_1×e_2 is outward or inward: the force −ħsKJv,
     J = n×) — so no member meets a chart pole; other surfaces in their chart (Papapetrou
-    form), which must then have no singular point on the members' paths.
+    form), which must then have no singular point on the members' paths. ``fields``
+    (:class:`~curvedspin.classical.fields.FieldSpec`): a uniform flux on a round sphere adds
+    qBR² to ħs in the R³ equation (the Lorentz force −qBJv next to −ħsKJv); any other field
+    or a potential is integrated in the chart with its forces.
     """
     from scipy.integrate import solve_ivp
 
@@ -225,11 +270,14 @@ def propagate_ensemble(manifold: Manifold, spin: Fraction | float, ensemble: Ens
     n = len(ensemble.xyz)
     s = float(spin) * hbar
     R = _round_sphere(manifold)
-    if R is not None:
+    sf = _compiled(manifold, fields)
+    if R is not None and (sf is None or (sf.uniform_qB is not None
+                                          and sf.spec.potential is None)):
+        qBR2 = 0.0 if sf is None else float(sf.uniform_qB) * R**2
         u0 = ensemble.coords[0]
         E0 = _frames_many(manifold, u0[None, :])[0]
         sigma = 1.0 if np.cross(E0[:, 0], E0[:, 1]) @ ensemble.xyz[0] > 0 else -1.0
-        c = sigma * s / (mass * R**3)
+        c = sigma * (s + qBR2) / (mass * R**3)
 
         def rhs(_t: float, y: np.ndarray) -> np.ndarray:
             X, V = y[:3 * n].reshape(n, 3), y[3 * n:].reshape(n, 3)
@@ -245,7 +293,7 @@ def propagate_ensemble(manifold: Manifold, spin: Fraction | float, ensemble: Ens
         return R * X / np.linalg.norm(X, axis=2, keepdims=True)
     from curvedspin.classical.trajectory import frame_quality
 
-    rhs, S12 = _chart_rhs(manifold, s, mass)
+    rhs, S12 = _chart_rhs(manifold, s, mass, sf)
     z0 = np.vstack([ensemble.coords.T, ensemble.velocity.T, np.full(n, S12)])
     sol = solve_ivp(rhs, (times[0], times[-1]), z0.ravel(), method="DOP853", t_eval=times,
                     rtol=rtol, atol=rtol)

@@ -303,8 +303,7 @@ def _run_exact(manifold, mesh, spin, at, heading, wavenumber, width, times, snap
     if not is_axisymmetric(manifold):
         raise InputError(f"propagator 'exact' needs a surface of revolution; {name} is not "
                          "one: use cn or chebyshev")
-    if fields is not None and not fields.trivial:
-        raise InputError("propagator 'exact' takes no fields yet: use cn or chebyshev")
+
     check_centre(manifold, at)
     t0 = time.perf_counter()
     (lo, hi), _ = manifold.domain
@@ -321,7 +320,9 @@ def _run_exact(manifold, mesh, spin, at, heading, wavenumber, width, times, snap
     ex = AxisymExact(manifold, spin, state, m_max=m_max, hbar=hbar, mass=mass,
                      resolution=64, spin_structure=spin_structure or "pp",
                      phi_center=float(at[1]),
-                     t_center=float(at[0]) if manifold.periodic[0] else None)
+                     t_center=float(at[0]) if manifold.periodic[0] else None,
+                     fields=None if fields is None or fields.trivial else fields,
+                     packet_centre=tuple(at))
     if ex.projection_loss > 1e-8:
         warnings.warn(f"the azimuthal blocks capture the packet only to "
                       f"{ex.projection_loss:.2g} (|m| ≤ {m_max})", stacklevel=3)

@@ -9,8 +9,12 @@ along an edge j → i is the flux through the triangle (centre, j, i),
 
 (ξ normal coordinates about the centre, × the 2D cross product in the centre frame's
 orientation, b̄ the mean of b over the triangle's corners: exact for a uniform field in the
-plane, O(∇b·d³) + O(K b d⁴) otherwise). The bundle's own phases φ_ij (any gauge: a Dirac string,
-two charts, …) differ from these by a gauge transformation χ on the packet's support,
+plane, O(∇b·d³) + O(K b d⁴) otherwise; measured on the unit sphere, Δ = 0.3, k = 20: the
+packet of s = 0 in N = 10 flux quanta follows that of s = 5 without a field — the same
+bundle, Q = 5 — to 3e-4 in its centroid over a period. A first-order correction of the
+sector's area, 1 − Kr²/12, made it worse: the O(d⁴) terms there are not the leading error).
+The bundle's own phases φ_ij (any gauge: a Dirac string, two charts, …) differ from these
+by a gauge transformation χ on the packet's support,
 φ^rad_ij = φ_ij + χ_i − χ_j, found along a breadth-first tree of the support grown from the
 centre; the packet in the bundle's gauge is then e^{−iχ}ψ^rad. Both φ's have the same curl on
 every face (the face's flux) up to the discretisation's quadrature, so χ does not depend on
@@ -23,7 +27,7 @@ import numpy as np
 
 from .bundle import DiscreteBundle
 
-__all__ = ["charge_field_at_nodes", "to_bundle_gauge"]
+__all__ = ["charge_field_at_nodes", "to_bundle_gauge", "to_axisym_gauge", "tree_gauge"]
 
 
 def charge_field_at_nodes(bundle: DiscreteBundle, manifold, fields, hbar: float = 1.0
@@ -53,13 +57,43 @@ def to_bundle_gauge(bundle: DiscreteBundle, psi: np.ndarray, xi: np.ndarray, b: 
     ``xi`` (N, 2): normal coordinates of the nodes about the centre (any value off the
     support), ``b`` (N,): qB/ħ at the nodes, ``root``: the node nearest the centre.
     """
+    if bundle.phases is None:
+        return psi
+    return tree_gauge(bundle.n_nodes, bundle.edges, bundle.phases, psi, xi, b, root)
+
+
+def to_axisym_gauge(psi: np.ndarray, manifold, centre, T: np.ndarray, P: np.ndarray,
+                    charge_potential, b: np.ndarray) -> np.ndarray:
+    """ψ (radial gauge) sampled on a (t, φ) grid (``T``, ``P`` (n_t, n_φ) from meshgrid,
+    indexing "ij") carried to the axisymmetric gauge A = A_φ(t) dφ: along t the phase is 0,
+    along φ it is (q/ħ)A_φ(t)Δφ (``charge_potential``); ``b`` (n_t, n_φ) is qB/ħ."""
+    from .packets import normal_coordinates
+
+    nt, nphi = T.shape
+    idx = np.arange(nt * nphi).reshape(nt, nphi)
+    et = np.stack([idx[1:, :].ravel(), idx[:-1, :].ravel()], 1)          # t-neighbours
+    ep = np.stack([np.roll(idx, -1, axis=1).ravel(), idx.ravel()], 1)    # φ-neighbours
+    dphi = (np.roll(P, -1, axis=1) - P).ravel()
+    dphi = np.mod(dphi + np.pi, 2 * np.pi) - np.pi                       # across the seam
+    a = np.asarray(charge_potential(T.ravel()), float)
+    edges = np.vstack([et, ep])
+    phases = np.r_[np.zeros(len(et)), a * dphi]
+    xyz = np.asarray(manifold.embed(T, P), float).reshape(-1, 3)
+    xi = normal_coordinates(centre, xyz)
+    flat = np.asarray(psi, complex).ravel()
+    root = int(np.argmin(np.linalg.norm(xyz - centre.xyz, axis=1)))
+    out = tree_gauge(nt * nphi, edges, phases, flat, xi, np.asarray(b, float).ravel(), root)
+    return out.reshape(T.shape)
+
+
+def tree_gauge(n: int, edges: np.ndarray, phases: np.ndarray, psi: np.ndarray,
+               xi: np.ndarray, b: np.ndarray, root: int) -> np.ndarray:
+    """The mechanism of :func:`to_bundle_gauge` on any graph: ``edges`` (E, 2) (i, j) whose
+    ``phases`` transport j → i."""
     import scipy.sparse as sps
     from scipy.sparse.csgraph import breadth_first_order
 
-    if bundle.phases is None:
-        return psi
-    n = bundle.n_nodes
-    i, j = bundle.edges.T
+    i, j = np.asarray(edges).T
     on = np.abs(psi) > 0
     keep = np.flatnonzero(on[i] & on[j])
     # edge index + 1 in both directions (0 is "no edge" in a sparse matrix)
@@ -71,7 +105,7 @@ def to_bundle_gauge(bundle: DiscreteBundle, psi: np.ndarray, xi: np.ndarray, b: 
     parent = pred[child]
     code = np.asarray(E[child, parent]).ravel()          # +e: edge (child, parent), i.e.
     e = np.abs(code).astype(int) - 1                     # its phase transports parent → child
-    phi = np.where(code > 0, 1.0, -1.0) * bundle.phases[e]
+    phi = np.where(code > 0, 1.0, -1.0) * np.asarray(phases)[e]
     cross = xi[parent, 0] * xi[child, 1] - xi[parent, 1] * xi[child, 0]
     rad = (b[root] + b[parent] + b[child]) / 3 * 0.5 * cross
     step = dict(zip(child.tolist(), (rad - phi).tolist(), strict=True))

@@ -200,7 +200,8 @@ def axisym_resolution(manifold: Manifold, wavenumber: float, width: float) -> in
 
 
 def _quantum_axisym(manifold, spin, at, heading, wavenumber, width, times, *, hbar, mass,
-                    resolution, spin_structure, snap_idx, quiet, progress=None) -> dict:
+                    resolution, spin_structure, snap_idx, quiet, progress=None,
+                    fields=None) -> dict:
     from curvedspin.progress import steps
 
     from .axisym_exact import AxisymExact
@@ -218,7 +219,8 @@ def _quantum_axisym(manifold, spin, at, heading, wavenumber, width, times, *, hb
                          resolution=res, n_t=n_t, spin_structure=spin_structure,
                          phi_center=float(at[1]),
                          t_center=float(at[0]) if manifold.periodic[0] else None,
-                         prune=1e-15)
+                         prune=1e-15, fields=None if fields is None or fields.trivial
+                         else fields, packet_centre=tuple(at))
         loss = ex.projection_loss + ex.pruned_weight
         if loss <= PROJECTION_TOLERANCE or resolution is not None or attempt == 2:
             break
@@ -248,7 +250,7 @@ def _quantum_axisym(manifold, spin, at, heading, wavenumber, width, times, *, hb
 
 def _quantum_bundle(manifold, spin, at, heading, wavenumber, width, times, *, method,
                     propagator, hbar, mass, resolution, spin_structure, snap_idx,
-                    quiet, progress=None) -> dict:
+                    quiet, progress=None, fields=None) -> dict:
     from .bundle import assemble
     from .discretisations import discretise
     from .evolution import Chebyshev, CrankNicolson
@@ -257,19 +259,27 @@ def _quantum_bundle(manifold, spin, at, heading, wavenumber, width, times, *, me
 
     icos = method == "mesh" and manifold.name in ("sphere", "spheroid")
     res = resolution or (5 if icos else 64)
+    from .packet_evolution import spectrum_floor
+
+    extra = ({} if fields is None or fields.trivial
+             else {"fields": fields, "hbar": hbar, "mass": mass})
     bundle = discretise(manifold, method, res,
                         spin_structure=spin_structure if Fraction(spin).denominator == 2
-                        else None)
+                        else None, **extra)
     H, M = assemble(bundle, spin, hbar=hbar, mass=mass)
-    psi = gaussian_packet(bundle, manifold, spin, tuple(at), heading, wavenumber, width)
+    psi = gaussian_packet(bundle, manifold, spin, tuple(at), heading, wavenumber, width,
+                          fields=fields, hbar=hbar)
     E0 = float(np.real(np.vdot(psi, H @ psi)))
+    # propagate with H − V_min·M (PSD: Chebyshev's interval starts at 0); only |ψ|² is used
+    floor = spectrum_floor(bundle)
+    Hp = H - floor * M if floor else H
     if propagator == "cn":
         interval = float(times[1] - times[0])
-        dt = min(0.02 * hbar / max(E0, 1e-300), interval)
-        prop = CrankNicolson(H, M, interval / max(1, math.ceil(interval / dt - 1e-9)),
+        dt = min(0.02 * hbar / max(abs(E0), 1e-300), interval)
+        prop = CrankNicolson(Hp, M, interval / max(1, math.ceil(interval / dt - 1e-9)),
                              hbar=hbar)
     else:
-        prop = Chebyshev(H, M, hbar=hbar)
+        prop = Chebyshev(Hp, M, hbar=hbar)
     cen, spr, dens = [], [], []
 
     def record(t: float, state: np.ndarray) -> None:
@@ -295,7 +305,7 @@ def compare(manifold: Manifold, spin: Fraction | float | str, at: Sequence[float
             resolution: int | None = None, ensemble: int = 512, seed: int = 0,
             hbar: float = 1.0, mass: float = 1.0, spin_structure: str = "pp",
             snapshots: int = 1, quiet: bool = True,
-            progress: ProgressCallback | None = None) -> Comparison:
+            progress: ProgressCallback | None = None, fields=None) -> Comparison:
     """The packet and the classical particle launched together (module doc).
 
     ``at`` (chart point), ``heading`` (radians from e_1 toward e_2) and ``width`` Δ are those
@@ -305,15 +315,22 @@ def compare(manifold: Manifold, spin: Fraction | float | str, at: Sequence[float
     ``ensemble``: members of the Wigner ensemble (0: none; the ensemble columns then repeat
     the single orbit). ``snapshots``: density snapshots kept, ending at t_end. ``progress``
     receives the fraction of the quantum run done (:mod:`curvedspin.progress`); without it
-    a terminal bar is drawn unless ``quiet``.
+    a terminal bar is drawn unless ``quiet``. ``fields``
+    (:class:`~curvedspin.quantum.fields.Fields`): a charge in a magnetic field and a
+    potential act on the packet, the orbit and every ensemble member alike (the ordering
+    terms, O(ħ²), on the packet only).
     """
+    from curvedspin.classical.fields import field_spec
     from curvedspin.classical.trajectory import initial_velocity, integrate
 
     from .discretisations.axisym import is_axisymmetric
     from .evolution import check_times
+    from .fields import make_fields
     from .spin import parse_spin
 
     s = parse_spin(spin)
+    fields = make_fields(fields)
+    classical_fields = field_spec(fields, hbar=hbar)
     times = check_times(float(t_end), None, samples)
     if not (math.isfinite(width) and width > 0):
         raise SemiclassicalError(f"the width must be positive, got {width:g}")
@@ -338,7 +355,7 @@ def compare(manifold: Manifold, spin: Fraction | float | str, at: Sequence[float
     snap_idx = tuple(sorted(set(np.rint(np.linspace(0, len(times) - 1, int(snapshots) + 1)[1:])
                                 .astype(int).tolist())))
     kw = dict(hbar=hbar, mass=mass, resolution=resolution, spin_structure=spin_structure,
-              snap_idx=snap_idx, quiet=quiet, progress=progress)
+              snap_idx=snap_idx, quiet=quiet, progress=progress, fields=fields)
     if method == "axisym":
         q = _quantum_axisym(manifold, s, at, heading, wavenumber, width, times, **kw)
     else:
@@ -348,13 +365,14 @@ def compare(manifold: Manifold, spin: Fraction | float | str, at: Sequence[float
     hd = heading if wavenumber > 0 else heading + math.pi
     tr = integrate(manifold, list(at), initial_velocity(hd, speed), float(s) * hbar,
                    float(t_end), samples=len(times), form="papapetrou", mass=mass,
-                   rtol=1e-11, atol=1e-11)
+                   rtol=1e-11, atol=1e-11, fields=classical_fields)
     qxyz = project_onto_surface(manifold, q["centroid"])
     cxyz = np.asarray(tr.xyz, float)
     if ensemble:
         ens = wigner_ensemble(manifold, s, at, heading, wavenumber, width, int(ensemble),
-                              seed=seed, hbar=hbar, mass=mass)
-        X = propagate_ensemble(manifold, s, ens, times, hbar=hbar, mass=mass)
+                              seed=seed, hbar=hbar, mass=mass, fields=classical_fields)
+        X = propagate_ensemble(manifold, s, ens, times, hbar=hbar, mass=mass,
+                               fields=classical_fields)
         ecen = np.einsum("p,tpk->tk", ens.weights, X)
         espr = np.sqrt(np.einsum("p,tp->t", ens.weights,
                                  np.sum((X - ecen[:, None, :]) ** 2, axis=2)))
@@ -368,7 +386,7 @@ def compare(manifold: Manifold, spin: Fraction | float | str, at: Sequence[float
     info = {"surface": manifold.name, "spin": str(s), "wavenumber": float(wavenumber),
             "width": float(width), "heading": float(heading), "t_end": float(t_end),
             "samples": len(times), "hbar": float(hbar), "mass": float(mass),
-            "speed": speed, **q["info"]}
+            "speed": speed, **fields.to_dict(), **q["info"]}
     return Comparison(
         t=times, quantum_xyz=qxyz, quantum_centroid=q["centroid"], classical_xyz=cxyz,
         ensemble_xyz=exyz, ensemble_centroid=ecen, distance=distance,

@@ -35,12 +35,14 @@ from pathlib import Path
 from .common import (
     PLOT_FORMATS,
     UsageError,
+    add_field_arguments,
     add_spin_structure_argument,
     add_surface_arguments,
     add_units_arguments,
     atomic_write,
     check_movie_output,
     check_output,
+    fields_from_args,
     note_default_spin,
     one_line_warnings,
     positive_float,
@@ -110,6 +112,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=_count(0), default=0, help="ensemble seed (default 0)")
     add_spin_structure_argument(p)
     add_units_arguments(p)
+    add_field_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--out", type=Path, help="write t, quantum_xyz, classical_xyz, distance, "
                    "spread, ... (.npz)")
@@ -151,6 +154,7 @@ def run(args: argparse.Namespace) -> int:
     if args.space is not None:
         return run_space(args)
     _check_args(args)
+    fields = fields_from_args(args)
     spin_defaulted = take_default_spin(args, DEFAULT_SPIN)
     manifold = make_surface(args.surface, dict(args.param))
     method = args.method
@@ -168,7 +172,7 @@ def run(args: argparse.Namespace) -> int:
                       propagator=args.propagator, resolution=args.resolution,
                       ensemble=args.ensemble, seed=args.seed, hbar=args.hbar, mass=args.mass,
                       spin_structure=args.spin_structure or "pp", snapshots=snapshots,
-                      progress=report)
+                      progress=report, fields=fields)
     elapsed = time.perf_counter() - t0
     if args.out is not None:
         save_npz(args.out, cmp.arrays())
@@ -195,6 +199,8 @@ def run_space(args: argparse.Namespace) -> int:
     from curvedspin.quantum.compare3d import COMPARE_SPACES, compare_space
     from curvedspin.quantum.evolution import check_times
 
+    if not fields_from_args(args).trivial:
+        raise UsageError("compare --space takes no fields or orderings yet")
     if args.space not in COMPARE_SPACES:
         raise UsageError(f"compare --space supports {', '.join(COMPARE_SPACES)} (the round "
                          f"three-sphere), not {args.space!r}")

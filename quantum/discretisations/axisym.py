@@ -117,6 +117,7 @@ class AxisymSpectrum:
     tail : the largest coefficient tail of the k returned eigenvectors (convergence gauge).
     info : what was used: ``fields`` (:meth:`Fields.to_dict`) and ``gauge``, and with a
         magnetic field ``flux_quanta`` (q∮B dA/2πħ) and ``pole_charges`` (σ at the ends).
+    charge_potential : t ↦ (q/ħ)A_φ(t) in the gauge used (A = A_φ dφ), or None.
     """
 
     eigenvalues: np.ndarray
@@ -132,6 +133,8 @@ class AxisymSpectrum:
     m_max: float
     _basis: _PoleBasis | _FourierBasis = field(repr=False)
     info: dict = field(default_factory=dict)
+    charge_potential: Callable[[np.ndarray], np.ndarray] | None = field(default=None,
+                                                                       repr=False)
 
     @property
     def k(self) -> int:
@@ -287,6 +290,9 @@ def axisym_spectrum(manifold: Surface, spin: str | float | Fraction, k: int, *,
             result = _solve(profile, s, k, n, spin_structure, m_max, hbar, mass, coupling)
             if resolution is not None or result.tail <= TAIL_TOLERANCE or n >= MAX_RESOLUTION:
                 result.info = info
+                if coupling is not None and coupling.fields.magnetic:
+                    # t ↦ (q/ħ)A_φ(t) of the gauge used, for states built elsewhere (packets)
+                    result.charge_potential = coupling.charge_potential
                 return result
             n = min(2 * n, MAX_RESOLUTION)
 

@@ -208,7 +208,7 @@ class FieldCoupling(_Coupling):
             self._w = self._scalar_term(surface, fields, hbar, mass)
         # the profile's bound samples (as _Profile's), and the ends (σ's limits there)
         ts = profile.t0 + profile.L * (np.arange(_BOUND_SAMPLES) + 0.5) / _BOUND_SAMPLES
-        self.bound_sigma = float(spin) * profile.bound_omega + self._charge(ts)
+        self.bound_sigma = float(spin) * profile.bound_omega + self.charge_potential(ts)
         ends = [abs(float(c)) for c in self.pole_charges] if not profile.periodic else []
         self.sigma_max = float(max([np.max(np.abs(self.bound_sigma)), *ends]))
         self.w_low, self.bound_w = 0.0, None
@@ -220,7 +220,7 @@ class FieldCoupling(_Coupling):
             self.w_low = min(0.0, lo - _W_MARGIN * (hi - lo))
             self.bound_w = w - self.w_low
 
-    def _charge(self, t: np.ndarray) -> np.ndarray:
+    def charge_potential(self, t: np.ndarray) -> np.ndarray:
         """(q/ħ)A_φ(t) in the chosen gauge (0 without a field)."""
         t = np.asarray(t, dtype=float)
         return np.zeros_like(t) if self._a is None else self._a(t)
@@ -287,7 +287,7 @@ class FieldCoupling(_Coupling):
                 ) -> tuple[np.ndarray, np.ndarray | None]:
         key = (kind, nq)
         if key not in self._cache:
-            sig = float(self.spin) * om + self._charge(t)
+            sig = float(self.spin) * om + self.charge_potential(t)
             w = None if self._w is None else self._w(t)
             if w is not None and not np.all(np.isfinite(w)):
                 raise AxisymError("the scalar terms are not finite at the quadrature nodes")
