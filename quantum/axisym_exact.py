@@ -118,7 +118,7 @@ class AxisymExact:
         axisymmetric gauge of the blocks (:func:`~.packet_gauge.to_axisym_gauge`)."""
         from .fields import evaluate_formula, make_fields
         from .packet_gauge import to_axisym_gauge
-        from .packets import chart_centre
+        from .packets import chart_centre, normal_coordinates
 
         if centre is None:
             raise InputError("a packet in a magnetic field needs its centre (packet_centre) "
@@ -133,7 +133,10 @@ class AxisymExact:
             b = fields.charge / hbar * evaluate_formula(
                 fields.field, {"x": X[..., 0], "y": X[..., 1], "z": X[..., 2],
                                names[0]: T, names[1]: P}, "field")
-        return to_axisym_gauge(psi0, self.manifold, chart_centre(self.manifold, centre), T, P,
+        c = chart_centre(self.manifold, centre)
+        xyz = np.asarray(self.xyz, float).reshape(-1, 3)
+        root = int(np.argmin(np.linalg.norm(xyz - c.xyz, axis=1)))
+        return to_axisym_gauge(psi0, T, P, normal_coordinates(c, xyz), root,
                                self.spectrum.charge_potential, b)
 
     def _chart_t(self, t: np.ndarray, spin_structure: str) -> tuple[np.ndarray, np.ndarray]:

@@ -33,7 +33,8 @@ import numpy as np
 
 from curvedspin.classical.errors import InputError
 
-__all__ = ["Fields", "ORDERINGS", "make_fields", "NO_FIELDS", "evaluate_formula"]
+__all__ = ["Fields", "ORDERINGS", "make_fields", "NO_FIELDS", "evaluate_formula",
+           "parse_field_formula"]
 
 ORDERINGS = ("laplace", "dacosta")
 
@@ -126,6 +127,17 @@ def make_fields(fields: Fields | Mapping | None = None, **kwargs) -> Fields:
     return Fields(**data)
 
 
+def parse_field_formula(text: str, variables, what: str):
+    """:func:`~curvedspin.classical.formula.parse_formula` with the refusal naming the
+    setting (``what``: field, potential): ``potential: unknown name 'q' …``."""
+    from curvedspin.classical.formula import FormulaError, parse_formula
+
+    try:
+        return parse_formula(text, variables)
+    except FormulaError as exc:
+        raise InputError(f"{what}: {exc}", params=(what,)) from None
+
+
 def evaluate_formula(text: str, values: Mapping[str, np.ndarray], what: str = "potential"
                      ) -> np.ndarray:
     """The safe formula ``text`` at points: ``values`` maps each allowed variable name
@@ -133,11 +145,9 @@ def evaluate_formula(text: str, values: Mapping[str, np.ndarray], what: str = "p
     line) an unknown name and a value that is not finite at some point, naming the point."""
     import sympy as sp
 
-    from curvedspin.classical.formula import parse_formula
-
     names = list(values)
     symbols = [sp.Symbol(n, real=True) for n in names]
-    expr = parse_formula(text, symbols)
+    expr = parse_field_formula(text, symbols, what)
     f = sp.lambdify(symbols, expr, modules="numpy")
     arrays = [np.asarray(values[n], dtype=float) for n in names]
     shape = np.broadcast_shapes(*(a.shape for a in arrays)) if arrays else ()

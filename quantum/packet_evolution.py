@@ -250,7 +250,9 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
     interval = float(times[1] - times[0])
     t_end = float(times[-1])
     if propagator == "cn":
-        step = dt if dt is not None else min(0.02 * hbar / max(E0, 1e-300), t_end / 100)
+        # the phase CN must resolve turns at (E − V_min)/ħ: the floor is taken out of H
+        step = dt if dt is not None else min(0.02 * hbar / max(E0 - floor, 1e-300),
+                                             t_end / 100)
         steps = max(1, math.ceil(interval / step - 1e-9))
         dt = interval / steps
         prop = CrankNicolson(Hp, M, dt, hbar=hbar, coords=coords)

@@ -62,13 +62,12 @@ def to_bundle_gauge(bundle: DiscreteBundle, psi: np.ndarray, xi: np.ndarray, b: 
     return tree_gauge(bundle.n_nodes, bundle.edges, bundle.phases, psi, xi, b, root)
 
 
-def to_axisym_gauge(psi: np.ndarray, manifold, centre, T: np.ndarray, P: np.ndarray,
-                    charge_potential, b: np.ndarray) -> np.ndarray:
+def to_axisym_gauge(psi: np.ndarray, T: np.ndarray, P: np.ndarray, xi: np.ndarray,
+                    root: int, charge_potential, b: np.ndarray) -> np.ndarray:
     """ψ (radial gauge) sampled on a (t, φ) grid (``T``, ``P`` (n_t, n_φ) from meshgrid,
     indexing "ij") carried to the axisymmetric gauge A = A_φ(t) dφ: along t the phase is 0,
-    along φ it is (q/ħ)A_φ(t)Δφ (``charge_potential``); ``b`` (n_t, n_φ) is qB/ħ."""
-    from .packets import normal_coordinates
-
+    along φ it is (q/ħ)A_φ(t)Δφ (``charge_potential``); ``xi`` (n_t·n_φ, 2) the normal
+    coordinates of the samples, ``root`` the sample nearest the centre, ``b`` qB/ħ."""
     nt, nphi = T.shape
     idx = np.arange(nt * nphi).reshape(nt, nphi)
     et = np.stack([idx[1:, :].ravel(), idx[:-1, :].ravel()], 1)          # t-neighbours
@@ -78,10 +77,7 @@ def to_axisym_gauge(psi: np.ndarray, manifold, centre, T: np.ndarray, P: np.ndar
     a = np.asarray(charge_potential(T.ravel()), float)
     edges = np.vstack([et, ep])
     phases = np.r_[np.zeros(len(et)), a * dphi]
-    xyz = np.asarray(manifold.embed(T, P), float).reshape(-1, 3)
-    xi = normal_coordinates(centre, xyz)
     flat = np.asarray(psi, complex).ravel()
-    root = int(np.argmin(np.linalg.norm(xyz - centre.xyz, axis=1)))
     out = tree_gauge(nt * nphi, edges, phases, flat, xi, np.asarray(b, float).ravel(), root)
     return out.reshape(T.shape)
 

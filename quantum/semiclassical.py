@@ -275,7 +275,7 @@ def _quantum_bundle(manifold, spin, at, heading, wavenumber, width, times, *, me
     Hp = H - floor * M if floor else H
     if propagator == "cn":
         interval = float(times[1] - times[0])
-        dt = min(0.02 * hbar / max(abs(E0), 1e-300), interval)
+        dt = min(0.02 * hbar / max(E0 - floor, 1e-300), interval)
         prop = CrankNicolson(Hp, M, interval / max(1, math.ceil(interval / dt - 1e-9)),
                              hbar=hbar)
     else:

@@ -76,12 +76,12 @@ def surface_formula(text: str, surface: RevolutionProfile, what: str
     independent of φ (7 values of φ at 513 values of t); InputError (one line) otherwise."""
     import sympy as sp
 
-    from curvedspin.classical.formula import parse_formula
+    from ..fields import parse_field_formula
 
     u, v = surface.coords
     names = [u, v] + [c for c in ("x", "y", "z") if c not in (u, v)]
     symbols = [sp.Symbol(c, real=True) for c in names]
-    expr = parse_formula(text, symbols)
+    expr = parse_field_formula(text, symbols, what)
     xyz_used = bool({str(x) for x in expr.free_symbols} & {"x", "y", "z"} - {u, v})
     if xyz_used:
         try:
