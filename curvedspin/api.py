@@ -41,7 +41,7 @@ def spectrum(space: str | Manifold | RevolutionProfile = "sphere", *,
              method: str = "auto", resolution: int | None = None, k: int = 20,
              mesh: str | Path | None = None, hbar: float = 1.0, mass: float = 1.0,
              spin_structure: str | None = None, solver: str = "auto",
-             threads: int | None = None) -> SpectrumResult:
+             threads: int | None = None, fields: Any = None) -> SpectrumResult:
     """The k lowest levels of Ĥ = (ħ²/2m) D*D, D = d − isω, for spin weight s — or, on a
     three-dimensional space, of Ĥ = (ħ²/2m) ∇*∇ for spin j (:func:`curvedspin.solve_space`).
 
@@ -71,6 +71,10 @@ def spectrum(space: str | Manifold | RevolutionProfile = "sphere", *,
         one letter per periodic coordinate on a 3D space.
     solver, threads
         The sparse eigen-solver of grid and mesh and its threads.
+    fields
+        External fields and the ordering (:class:`curvedspin.Fields` or a mapping such as
+        ``{"flux": 2}``, ``{"potential": "cos(theta)"}``, ``{"ordering": "dacosta"}``,
+        ``{"xi": 0.25}``): D = d − i(sω + qA/ħ), plus V and the ordering terms.
 
     Returns
     -------
@@ -98,18 +102,19 @@ def spectrum(space: str | Manifold | RevolutionProfile = "sphere", *,
             return solve_space(space, params=params, spin=spin, method=method,
                                resolution=resolution, k=k, hbar=hbar, mass=mass,
                                spin_structure=spin_structure, solver=solver,
-                               threads=threads)
+                               threads=threads, fields=fields)
 
     return solve_spectrum(space, params=params, spin=spin, method=method,
                           resolution=resolution, k=k, mesh=mesh, hbar=hbar, mass=mass,
-                          spin_structure=spin_structure, solver=solver, threads=threads)
+                          spin_structure=spin_structure, solver=solver, threads=threads,
+                          fields=fields)
 
 
 def trajectory(space: str | Manifold = "sphere", *, params: Mapping[str, Any] | None = None,
                spin: float = 0.0, at: Sequence[float], heading: float = 0.0,
                speed: float = 1.0, t_end: float, samples: int = 1001,
                form: str = "hamilton", integrator: str = "dop853",
-               mass: float = 1.0) -> Trajectory:
+               mass: float = 1.0, fields: Any = None) -> Trajectory:
     """The classical spinning particle (the paper's Hamiltonian (17) or Papapetrou's form).
 
     Parameters
@@ -125,13 +130,16 @@ def trajectory(space: str | Manifold = "sphere", *, params: Mapping[str, Any] | 
     form, integrator, mass
         ``"hamilton"`` or ``"papapetrou"``; ``"dop853"`` (rtol 1e-12) or ``"gauss"``
         (fixed-step, symplectic for the Hamilton form); m.
+    fields
+        A charge in a magnetic field and a potential on a surface (as for :func:`spectrum`;
+        the ordering terms are quantum only): m Dv/dt = −(sK + qB) J v − ∇V.
     """
     from curvedspin.classical.trajectory import check_start, initial_velocity, integrate
 
     manifold = _manifold(space, params)
     start = check_start(manifold, at)
     return integrate(manifold, start, initial_velocity(heading, speed), spin, t_end,
-                     samples=samples, form=form, mass=mass, method=integrator)
+                     samples=samples, form=form, mass=mass, method=integrator, fields=fields)
 
 
 def evolve(space: str | Manifold = "sphere", *, params: Mapping[str, Any] | None = None,
@@ -141,7 +149,8 @@ def evolve(space: str | Manifold = "sphere", *, params: Mapping[str, Any] | None
            snapshots: int = 5, method: str = "auto", resolution: int | None = None,
            propagator: str = "cn", spin_structure: str | None = None, hbar: float = 1.0,
            mass: float = 1.0, quiet: bool = True,
-           progress: Callable[[float], None] | None = None) -> EvolutionResult:
+           progress: Callable[[float], None] | None = None,
+           fields: Any = None) -> EvolutionResult:
     """A Gaussian wave packet evolved by iħMψ̇ = Hψ: see
     :func:`curvedspin.quantum.packet_evolution.evolve_packet` for the parameters."""
     from curvedspin.quantum.packet_evolution import evolve_packet
@@ -151,7 +160,7 @@ def evolve(space: str | Manifold = "sphere", *, params: Mapping[str, Any] | None
                          samples=samples, snapshots=snapshots, method=method,
                          resolution=resolution, propagator=propagator,
                          spin_structure=spin_structure, hbar=hbar, mass=mass, quiet=quiet,
-                         progress=progress)
+                         progress=progress, fields=fields)
 
 
 def compare(space: str | Manifold = "sphere", *, params: Mapping[str, Any] | None = None,
@@ -161,7 +170,8 @@ def compare(space: str | Manifold = "sphere", *, params: Mapping[str, Any] | Non
             resolution: int | None = None, ensemble: int = 512, seed: int = 0,
             hbar: float = 1.0, mass: float = 1.0, spin_structure: str = "pp",
             snapshots: int = 1, quiet: bool = True,
-            progress: Callable[[float], None] | None = None) -> Comparison:
+            progress: Callable[[float], None] | None = None,
+            fields: Any = None) -> Comparison:
     """The packet and the classical particle launched together from the same point and
     heading (speed ħk/m, spin ħs), with a Wigner ensemble: see
     :func:`curvedspin.quantum.semiclassical.compare` for the parameters."""
@@ -171,7 +181,7 @@ def compare(space: str | Manifold = "sphere", *, params: Mapping[str, Any] | Non
                     samples=samples, method=method, propagator=propagator,
                     resolution=resolution, ensemble=ensemble, seed=seed, hbar=hbar,
                     mass=mass, spin_structure=spin_structure, snapshots=snapshots,
-                    quiet=quiet, progress=progress)
+                    quiet=quiet, progress=progress, fields=fields)
 
 
 def __getattr__(name: str):
