@@ -25,30 +25,18 @@ adds qA_φ/ħ to the azimuthal charge and V + V_order to its blocks.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
 from curvedspin.classical.errors import InputError
+from curvedspin.classical.fields import _finite  # one check of the numbers for both sides
 
 __all__ = ["Fields", "ORDERINGS", "make_fields", "NO_FIELDS", "evaluate_formula",
            "parse_field_formula"]
 
 ORDERINGS = ("laplace", "dacosta")
-
-
-def _finite(name: str, value: float | None) -> float | None:
-    if value is None:
-        return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise InputError(f"{name} must be a number, got {value!r}", params=(name,)) from None
-    if not math.isfinite(v):
-        raise InputError(f"{name} must be finite, got {value!r}", params=(name,))
-    return v
 
 
 @dataclass(frozen=True)
