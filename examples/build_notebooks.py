@@ -1297,7 +1297,7 @@ On the quantum side the packet is a Gaussian with the spin-coherent fibre state 
 ($\langle \hat S\rangle = j\hbar\hat n$). Its classical counterpart has $s = -j\hbar\hat n$ — the
 classical spin vector is minus the body's angular momentum — and the packet follows the
 *ensemble* of classical tops drawn from its Wigner function (spins from the coherent
-state's Husimi function), better as $j$ grows (`curvedspin.quantum.compare3d`).
+state's truncated-Wigner Gaussian), better as $j$ grows (`curvedspin.quantum.compare3d`).
 """),
     ("code", header(local=("import curvedspin as cs",
                            "from curvedspin.classical.killing import spin_from_vector, "
@@ -1342,13 +1342,18 @@ save(fig, "08_classical_orbits.png")
 ## The packet against the top, $j = \tfrac12, 2, 8$
 
 $\hbar = m = 1$, wave vector $k = 4$ along $e_2$, spin along $e_3$, width $w = 0.35$, the
-exact Peter–Weyl propagation, an ensemble of 32 tops (Sobol points). Distances are chordal
-in $\mathbb R^4$ between the projected centroid $R\langle X\rangle/|\langle X\rangle|$ and the
-ensemble's projected mean; spin angles between $\langle\hat S\rangle$ and the ensemble's mean
-$-s$, both in the invariant frame of the Peter–Weyl basis. The spin force grows with $j$
-here ($\hbar$ fixed), and the packet's spin direction follows the ensemble's ever closer
-(0.74, 0.37, 0.07 rad at $j = \tfrac12, 2, 8$ over half a spinless period); the positions
-stay within about $0.2$–$0.3R$, the packet's own spread at $kw = 1.4$.
+exact Peter–Weyl propagation, an ensemble of 4,096 tops (Sobol points) drawn from the
+packet's Wigner function, their spins from the truncated-Wigner (TWA) Gaussian of the
+coherent state: transverse components $N(0, j\hbar^2/2)$ on the sphere of the Casimir radius
+$\sqrt{j(j+1)}\,\hbar$. Distances are chordal in $\mathbb R^4$ between the projected centroid
+$R\langle X\rangle/|\langle X\rangle|$ and the ensemble's projected mean; spin angles between
+$\langle\hat S\rangle$ and the ensemble's mean $-s$, both in the invariant frame of the
+Peter–Weyl basis. The spin force grows with $j$ here ($\hbar$ fixed), and the packet's spin
+direction follows the ensemble's ever closer (0.093, 0.066, 0.010 rad at $j = \tfrac12, 2, 8$
+over half a spinless period); the positions stay within $0.05$–$0.08R$ of the ensemble's
+(the single orbit: $0.55$–$0.7R$) at $kw = 1.4$, a packet that is barely one. The Husimi
+spins of `spin_distribution="husimi"` have the right mean but twice the transverse
+variance: 0.12–0.22$R$ and 0.55, 0.21, 0.07 rad.
 """),
     ("code", '''
 t_end = (0.25 if FAST else 0.5) * 2 * np.pi / 4
@@ -1356,7 +1361,7 @@ runs = {}
 for j in ("1/2", "2", "8"):
     runs[j] = compare_space("s3", {"radius": 1.0}, spin=j, at=START,
                             wavenumber=(0.0, 4.0, 0.0), spin_direction=(0, 0, 1), width=0.35,
-                            t_end=t_end, samples=5 if FAST else 9, ensemble=32)
+                            t_end=t_end, samples=5 if FAST else 9, ensemble=4096)
     d = runs[j].to_dict()
     print(f"j = {j:>3}: {d['dof']:6d} functions; max distance to the ensemble "
           f"{d['max_distance_ensemble']:.3f} (to the single orbit {d['max_distance']:.3f}), "
@@ -1379,11 +1384,41 @@ fig.tight_layout()
 save(fig, "08_quantum_vs_classical.png")
 '''),
     ("md", r"""
+## Halving $\hbar$ at a fixed classical orbit
+
+With $j\hbar = 2$ and $\hbar k = 8$ fixed (the same classical top) and $w = 0.3\sqrt\hbar$ (the
+packet equally coherent), $\hbar = 1 \to \tfrac12$ takes $j = 2 \to 4$ and $k = 8 \to 16$: the
+quantum corrections alone change. Over one classical period the TWA ensemble's errors are
+$O(\hbar^2)$ — factors near 4 per halving (3.6 and 4.5 here) — where the Husimi ensemble's
+were $O(\hbar)$ (factors 2.2 and 2.8). tests/physics/test_compare3d.py asserts the same for
+$j\hbar = 4$, $\hbar = 1 \to \tfrac12$: factors 3.74 and 3.97, and its $\hbar = \tfrac12$ member is
+the $j = 8$ packet ($k = 16$, $w = 0.212$) that stays within $0.012R$ and $0.005$ rad of the
+ensemble over the period.
+"""),
+    ("code", '''
+T = 2 * np.pi * np.sin(np.arctan2(8.0, 2.0)) / 8.0      # the period: cot ρ = jħ/(mR|v|) = 1/4
+family = {}
+for hbar in (1.0, 0.5):
+    c = compare_space("s3", {"radius": 1.0}, spin=2.0 / hbar, at=START,
+                      wavenumber=(0.0, 8.0 / hbar, 0.0), spin_direction=(0, 0, 1),
+                      width=0.3 * np.sqrt(hbar), t_end=1.02 * T, samples=11 if FAST else 21,
+                      ensemble=4096, hbar=hbar)
+    family[hbar] = c.to_dict()
+    print(f"hbar = {hbar}: j = {family[hbar]['spin']}, {family[hbar]['dof']} functions; over "
+          f"the period: distance {family[hbar]['max_distance_ensemble_first_period']:.4f} R, "
+          f"spin angle {family[hbar]['max_spin_angle_ensemble_first_period']:.4f} rad")
+factors = [family[1.0][key] / family[0.5][key] for key in
+           ("max_distance_ensemble_first_period", "max_spin_angle_ensemble_first_period")]
+print(f"halving hbar shrinks them by {factors[0]:.2f} and {factors[1]:.2f}")
+assert all(2**1.5 <= f <= 2**2.5 for f in factors)      # O(ħ²)
+'''),
+    ("md", r"""
 What to see: the spinning orbits of $S^3$ close (a small circle), those of the Berger sphere
 precess; every invariant is conserved to $10^{-9}$ or better. The quantum packet's spin
-follows the classical ensemble's closer as $j$ grows; at fixed $j\hbar$ and $\hbar k$, halving
-$\hbar$ (with $w \propto \sqrt\hbar$) shrinks both the centroid distance and the spin angle
-by factors of about 2.2 and 2.8 (tests/physics/test_compare3d.py).
+follows the classical ensemble's closer as $j$ grows, and at fixed $j\hbar$ and $\hbar k$ halving
+$\hbar$ (with $w \propto \sqrt\hbar$) shrinks both the centroid distance and the spin angle by
+about 4: the ensemble misses the packet by $O(\hbar^2)$ only once its spins carry the coherent
+state's own fluctuations (TWA), not the Husimi function's double ones.
 """),
 ]
 

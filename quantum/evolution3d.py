@@ -130,6 +130,10 @@ class PeterWeylBasis:
             self.energies.append(hbar**2 / (2 * mass) * w)
             self.vectors.append(V)
 
+    def truncate(self, n: int) -> None:
+        """Keep the first ``n`` blocks (a ≤ a_max − (len − n)/2)."""
+        del self.spins[n:], self._tables[n:], self.energies[n:], self.vectors[n:]
+
     @property
     def size(self) -> int:
         """K: the number of eigenfunctions kept, Σ (2a+1)²(2j+1)."""
@@ -142,7 +146,7 @@ class PeterWeylBasis:
         out = []
         for k1, k2, A, d, norm in self._tables:
             Tt = np.einsum("i,imn,imns->mns", self._wx, d, F[:, k1, k2, :])   # ∫ D̃_mm' f
-            G = np.einsum("um,nms,vn->uvs", A.conj(), Tt, A)                 # ∫ conj(D∘Φ) f
+            G = np.einsum("um,nms,vn->uvs", A.conj(), Tt, A, optimize=True)   # ∫ conj(D∘Φ) f
             out.append(norm * G.reshape(len(A), -1))
         return out
 
@@ -151,7 +155,7 @@ class PeterWeylBasis:
         acc = np.zeros((self.n_x, self.n_xi, self.n_xi, self.dj), dtype=complex)
         for (k1, k2, A, d, norm), b in zip(self._tables, blocks, strict=True):
             S = norm * b.reshape(len(A), len(A), self.dj)
-            K = np.einsum("un,uvs,vm->mns", A, S, A.conj())
+            K = np.einsum("un,uvs,vm->mns", A, S, A.conj(), optimize=True)
             acc[:, k1, k2, :] += d[..., None] * K[None]
         return (np.fft.ifft2(acc, axes=(1, 2)) * self.n_xi**2).reshape(-1, self.dj)
 
@@ -187,10 +191,7 @@ def peter_weyl_packet(packet: SpacePacket, *, tol: float = CAPTURE_TOL, hbar: fl
         enough = np.flatnonzero(kept >= 1 - tol)
         if len(enough):
             n = int(enough[0]) + 1
-            top = basis.spins[n - 1]
-            if top < a_try:      # a smaller basis: its own (exact) quadrature
-                basis = PeterWeylBasis(R, eps, packet.spin, top, basis.n_x, basis.n_xi,
-                                       hbar=hbar, mass=mass)
+            basis.truncate(n)    # the same quadrature, exact for fewer blocks too
             captured = float(kept[n - 1])
             return basis, [b / math.sqrt(captured) for b in blocks[:n]], captured
         a_try = Fraction(math.ceil(3 * a_try), 2)
@@ -220,7 +221,7 @@ def _run_spectral(p: SpacePacket, times: np.ndarray, hbar: float, mass: float,
             rec["energy"].append(sum(float(np.sum(E * np.abs(c) ** 2)) for c, E in
                                      zip(coef, basis.energies, strict=True)) / norm)
             spin = sum(np.einsum("uvs,kst,uvt->k", b.reshape(len(b), len(b), -1).conj(), J,
-                                 b.reshape(len(b), len(b), -1)) for b in now)
+                                 b.reshape(len(b), len(b), -1), optimize=True) for b in now)
             rec["spin_expectation"].append(hbar * np.real(spin) / norm)
             dens = basis.weights * np.sum(np.abs(basis.synthesise(now)) ** 2, axis=1)
             rec["centroid"].append(dens @ points / np.sum(dens))

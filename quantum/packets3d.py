@@ -47,6 +47,7 @@ from fractions import Fraction
 import numpy as np
 
 from .packet_resolution import PacketError, ResolutionWarning
+from .peter_weyl import coherent_column
 from .spin import (
     parse_spin,
     quaternion_conjugate,
@@ -199,13 +200,15 @@ def _check_support(p: SpacePacket) -> None:
 def coherent_state(j: Fraction | float | str, n: Sequence[float]) -> np.ndarray:
     """|j, n̂⟩ = D^j(q)|j, j⟩ with q the rotation taking ẑ to n̂ (basis m = j … −j):
     n̂·J |j, n̂⟩ = j |j, n̂⟩ and ⟨J⟩ = j n̂."""
-    j = parse_spin(j)
+    return coherent_column(parse_spin(j), _coherent_quaternion(n))
+
+
+def _coherent_quaternion(n: Sequence[float]) -> np.ndarray:
+    """The rotation taking ẑ to n̂ about ẑ × n̂ (about ŷ if n̂ = ±ẑ), as a quaternion."""
     n = np.asarray(n, float) / np.linalg.norm(n)
-    axis = np.cross([0.0, 0.0, 1.0], n)
+    axis, angle = np.cross([0.0, 0.0, 1.0], n), math.atan2(math.hypot(n[0], n[1]), n[2])
     s = np.linalg.norm(axis)
-    angle = math.atan2(s, n[2])
-    rot = axis / s * angle if s > 1e-15 else np.array([0.0, angle, 0.0])
-    return su2_representation(j, quaternion_from_rotvec(rot))[:, 0]
+    return quaternion_from_rotvec(axis / s * angle if s > 1e-15 else np.array([0, angle, 0.]))
 
 
 # ------------------------------------------------------------------ the Hopf chart's frames
@@ -383,8 +386,8 @@ def hopf_packet(p: SpacePacket, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return psi, near
     xi, tau = _hopf_normal(p, np.asarray(q)[near])
     amp = _amplitude(p, xi, R0.T @ p.wavevector)
-    chi = coherent_state(p.spin, R0.T @ p.direction)
-    psi[near] = amp[:, None] * (su2_representation(p.spin, tau) @ chi)
+    chi = _coherent_quaternion(R0.T @ p.direction)       # D^j(τ)|j, n̂⟩ = D^j(τ q_n)|j, j⟩
+    psi[near] = amp[:, None] * coherent_column(p.spin, quaternion_multiply(tau, chi))
     near[near] = amp != 0
     return psi, near
 

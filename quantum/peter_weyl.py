@@ -50,7 +50,7 @@ from .spin import parse_spin, so3_generators, spin_matrices
 
 __all__ = ["frame_scales", "connection_coefficients", "covariant_derivatives",
            "block_laplacian", "dirac_block", "scalar_curvature", "PeterWeylSpectrum",
-           "peter_weyl_spectrum", "peter_weyl_eigenfunctions", "s3_levels",
+           "peter_weyl_spectrum", "peter_weyl_eigenfunctions", "coherent_column", "s3_levels",
            "berger_scalar_levels"]
 
 _EPS3 = np.zeros((3, 3, 3))
@@ -119,7 +119,7 @@ def block_laplacian(a: Fraction | float | str, j: Fraction | float | str,
                     c: np.ndarray) -> np.ndarray:
     """∇*∇ = −Σ_a D_a D_a on the block of spin ``a`` (Hermitian, positive semi-definite)."""
     D = covariant_derivatives(a, j, c)
-    L = -np.einsum("kpq,kqr->pr", D, D)
+    L = -sum(d @ d for d in D)          # (BLAS: einsum's loop took 0.2 s per block at j = 8)
     return 0.5 * (L + L.conj().T)
 
 
@@ -244,6 +244,17 @@ def peter_weyl_eigenfunctions(spectrum: PeterWeylSpectrum, q: np.ndarray) -> np.
         psi = rows @ c.reshape(da, dj) * math.sqrt(da / vol)       # (P, 2j+1)
         out[:, n] = psi.reshape(-1)
     return out
+
+
+def coherent_column(j: Fraction, q: np.ndarray) -> np.ndarray:
+    """D^j(q)|j, j⟩ (…, 2j+1), closed form: component m = √C(2j, j−m) u^{j+m} v^{j−m},
+    (u, v) = (w − iz, y − ix) = U|↑⟩ (:func:`~.spin.su2_representation`'s column to 1e-14
+    without its eigen-decomposition per point: ~100× faster)."""
+    from scipy.special import comb
+
+    w, x, y, z = np.moveaxis(np.asarray(q, float), -1, 0)
+    u, v, n = (w - 1j * z)[..., None], (y - 1j * x)[..., None], np.arange(int(2 * j) + 1)
+    return np.sqrt(comb(int(2 * j), n)) * u ** (int(2 * j) - n) * v**n
 
 
 def s3_levels(j: Fraction | float | str, k: int, radius: float = 1.0) -> np.ndarray:

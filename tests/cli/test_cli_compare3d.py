@@ -38,6 +38,7 @@ def test_json_npz_plot(tmp_path, capsys):
     assert SUMMARY_KEYS <= set(obj)
     assert obj["space"] == "s3" and obj["spin"] == "1/2" and obj["ensemble_size"] == 8
     assert obj["quantum_method"] == "spectral" and obj["spin_frame"] == "right-invariant"
+    assert obj["spin_distribution"] == "twa" and obj["spin_length"] == "casimir"
     assert obj["max_distance_first_period"] < 0.1        # a short time: still together
     d = np.load(npz)
     assert NPZ_KEYS <= set(d.files)
