@@ -1422,6 +1422,128 @@ state's own fluctuations (TWA), not the Husimi function's double ones.
 """),
 ]
 
+# ------------------------------------------------------------------------------------- 09
+NB09 = [
+    ("md", r"""
+# 09 — Fields and orderings: Haldane's sphere, Landau levels, da Costa, a cyclotron packet
+
+A spinning particle on a surface is a charge $s$ in the "magnetic field" of the curvature:
+$D = d - is\omega$ with $d\omega = K\,\theta^1\wedge\theta^2$. A real charge $q$ in a field $B$
+adds to it in the same U(1) bundle, $D = d - i(s\omega + qA/\hbar)$, and on a closed surface
+the bundle exists only for a quantised flux, $q\oint B\,dA = 2\pi\hbar N$. On the sphere the
+two make one monopole of strength $Q = s + N/2$, with Haldane's levels
+$\hbar^2[l(l+1) - Q^2]/2mR^2$, $l = |Q|, |Q|+1, \dots$, each $(2l+1)$-fold. The same
+specification adds a potential and the ordering terms of the curved-space Hamiltonian,
+$(\hbar^2/2m)\xi R$ and da Costa's thin-layer potential $-(\hbar^2/2m)(H^2 - K)$
+(docs: "Fields and orderings").
+"""),
+    ("code", header(local=("from curvedspin import compare, haldane_sphere_eigenvalues, "
+                           "landau_torus_eigenvalues, spectrum",)) + '''
+fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+worst = 0.0
+for ax, s in zip(axes, ("0", "1"), strict=True):
+    for N in range(7):
+        r = spectrum("sphere", spin=s, k=16, fields={"flux": N})
+        exact, _ = haldane_sphere_eigenvalues(s, N, 16)
+        worst = max(worst, float(np.max(np.abs(r.energies - exact))))
+        ax.plot([N] * len(r.energies), r.energies, "o", ms=4, color="C0")
+        ax.hlines(np.unique(np.round(exact, 12)), N - 0.3, N + 0.3, color="C1", lw=1)
+    ax.set(xlabel="flux quanta N", title=f"s = {s}: Q = s + N/2")
+axes[0].set_ylabel("E (ħ = m = R = 1)")
+save(fig, "09_haldane_levels.png")
+print(f"axisym against ħ²[l(l+1) − Q²]/2mR²: largest error {worst:.1e}")
+assert worst < 1e-10
+res = 16 if FAST else 32
+g = spectrum("sphere", spin=1, k=9, method="grid", resolution=res, fields={"flux": 2})
+print(f"grid {res}: the l = 2 level of Q = 2 at {g.energies[:5].mean():.5f} (exact 1), "
+      f"split {np.ptp(g.energies[:5]):.1e}")
+'''),
+    ("md", r"""
+## Landau levels on a flat torus
+
+A `graph` surface of constant height is the flat torus $2\pi\times2\pi$. With $N = 4$ flux
+quanta the levels are $\hbar\omega_c(n + \tfrac12)$, each $N$-fold, whatever the gauge (the
+grid puts the Dirac string on one face); the grid converges to them at order 2.
+"""),
+    ("code", '''
+levels = {}
+for n in ((16, 32) if FAST else (32, 64)):
+    levels[n] = spectrum("graph", params={"h": "0"}, spin=0, k=12, method="grid",
+                         resolution=n, fields={"flux": 4}).energies
+exact = landau_torus_eigenvalues(4, 12, Lx=2 * np.pi, Ly=2 * np.pi)
+wc = 2 * exact[0]
+for n, E in levels.items():
+    print(f"grid {n}: E/ħω_c − ½ =", np.round(E / wc - 0.5, 4))
+coarse, fine = levels.values()
+order = np.log2(np.max(np.abs(coarse - exact)) / np.max(np.abs(fine - exact)))
+print(f"N = 4: each level 4-fold; observed order {order:.2f}")
+assert 1.8 < order < 2.2
+'''),
+    ("md", r"""
+## The da Costa term on a torus and a spheroid
+
+$-(\hbar^2/2m)(H^2 - K) = -(\hbar^2/2m)((\kappa_1 - \kappa_2)/2)^2$ is attractive and vanishes
+on the sphere; it depends on the embedding, not only on the metric. axisym (spectral) and the
+grid (order 2) agree within the grid's error.
+"""),
+    ("code", '''
+fig, ax = plt.subplots(figsize=(7, 4))
+for i, (surf, params) in enumerate((("torus", {"R": 2, "r": 1}),
+                                    ("spheroid", {"a": 1, "c": 0.5}))):
+    plain = spectrum(surf, params=params, spin=0, k=8)
+    dc = spectrum(surf, params=params, spin=0, k=8, fields={"ordering": "dacosta"})
+    n = 32 if FAST else 64
+    grid = spectrum(surf, params=params, spin=0, k=8, method="grid", resolution=n,
+                    fields={"ordering": "dacosta"})
+    x = np.arange(8) + 0.25 * i
+    ax.plot(x, plain.energies, "s", mfc="none", color=f"C{i}", label=f"{surf}, laplace")
+    ax.plot(x, dc.energies, "o", color=f"C{i}", label=f"{surf}, da Costa")
+    print(f"{surf}: da Costa moves the ground level by {dc.energies[0] - plain.energies[0]:.5f}; "
+          f"grid {n} against axisym: {np.max(np.abs(grid.energies - dc.energies)):.1e}")
+    assert np.all(dc.energies <= plain.energies + 1e-12)
+ax.set(xlabel="level", ylabel="E")
+ax.legend()
+save(fig, "09_dacosta.png")
+'''),
+    ("md", r"""
+## A packet on a cyclotron orbit
+
+In $N = 10$ flux quanta on the unit sphere a spinless packet ($k = 20$, $\Delta = 0.3$) feels
+$qB = N/2 = 5$: classically a circle of geodesic curvature $qB/(m|v|)$, period
+$2\pi/\sqrt{k^2 + 25}$, exactly the orbit of a spin $s = 5$ without a field. Quantum mechanically
+it is the same bundle ($Q = 5$), so the two packets coincide too, up to the construction of the
+packet in the radial gauge of each connection.
+"""),
+    ("code", '''
+T = 2 * np.pi / np.hypot(20, 5)
+kw = dict(at=(1.2, 0.3), heading=0.4, wavenumber=20, width=0.3, t_end=1.02 * T,
+          samples=41 if FAST else 103)
+c = compare("sphere", spin=0, ensemble=256 if FAST else 1024, fields={"flux": 10}, **kw)
+ref = compare("sphere", spin=5, ensemble=0, **kw)
+print(f"classical period {c.period_classical:.6f} (2π/√(k² + 25) = {T:.6f})")
+print(f"packet in N = 10 quanta against the ensemble: {c.max_distance_ensemble_first_period:.4f},"
+      f" against the single orbit: {c.max_distance_first_period:.4f}")
+print(f"the s = 5 packet without a field (the same bundle) differs by "
+      f"{np.max(np.abs(c.quantum_centroid - ref.quantum_centroid)):.1e}")
+fig = plt.figure(figsize=(5, 5))
+ax = fig.add_subplot(projection="3d")
+ax.plot(*c.classical_xyz.T, "k-", lw=1, label="classical orbit")
+ax.plot(*c.ensemble_xyz.T, "C1--", lw=1, label="ensemble mean")
+ax.plot(*c.quantum_xyz.T, "C0.", ms=3, label="quantum centroid")
+ax.legend()
+save(fig, "09_cyclotron.png")
+assert c.max_distance_ensemble_first_period < 0.02
+'''),
+    ("md", r"""
+What to see: axisym reproduces Haldane's levels to rounding for every flux, with $s$ and $N/2$
+adding; the flat torus's Landau levels appear $N$-fold at order 2; the da Costa term pulls the
+torus's and the spheroid's levels down (0.176 and 0.264 for the ground levels) and the grid
+agrees with axisym within its error; the packet in a flux follows the classical cyclotron
+orbit's ensemble as closely as a spinning packet follows its own, and — since spin and charge
+are one bundle — as the $s = 5$ packet does.
+"""),
+]
+
 NOTEBOOKS = {
     "01_sphere_spectrum": NB01,
     "02_spheroids_and_torus": NB02,
@@ -1431,6 +1553,7 @@ NOTEBOOKS = {
     "06_semiclassical_limit": NB06,
     "07_three_sphere": NB07,
     "08_spinning_top_on_S3": NB08,
+    "09_fields_and_orderings": NB09,
 }
 
 

@@ -34,6 +34,7 @@ FIGURES = {
                                "06_bohr_sommerfeld_spheroid.png"],
     "07_three_sphere": ["07_s3_levels.png", "07_berger_levels.png", "07_grid_convergence.png"],
     "08_spinning_top_on_S3": ["08_classical_orbits.png", "08_quantum_vs_classical.png"],
+    "09_fields_and_orderings": ["09_haldane_levels.png", "09_dacosta.png", "09_cyclotron.png"],
 }
 # the wave-packet notebooks: 20-45 s each in fast mode on the loaded 2-core machine (the
 # azimuthal eigenbasis of a k = 20-80 packet, hundreds of blocks); CI runs them all the same
