@@ -17,11 +17,14 @@ On the round three-sphere (the flags of ``evolve --space``):
     curvedspin compare --space s3 [--param radius=R] --spin J --at U1 U2 U3
                        --wavevector K1 K2 K3 [--spin-direction N1 N2 N3] --width W --t-end T
                        [--samples N] [--ensemble N] [--seed N] [--hbar H] [--mass M]
+                       [--spin-distribution twa|husimi]
                        [--json] [--out FILE.npz] [--plot FILE.png] [--quiet]
 
 runs :func:`curvedspin.quantum.compare3d.compare_space`: the spin-j coherent packet (exact
 Peter–Weyl propagation) against the spinning top of Papapetrou's equations (spin −jħn̂) and a
-Wigner/Husimi ensemble of tops, positions in R⁴ and spins in the invariant frame.
+Wigner ensemble of tops (spins from the coherent state's truncated-Wigner Gaussian, or its
+Husimi function with --spin-distribution husimi), positions in R⁴ and spins in the invariant
+frame.
 """
 
 from __future__ import annotations
@@ -110,6 +113,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--ensemble", type=_count(0), default=512,
                    help="classical Wigner-ensemble members (default 512; 0: none)")
     p.add_argument("--seed", type=_count(0), default=0, help="ensemble seed (default 0)")
+    p.add_argument("--spin-distribution", default=None, choices=("twa", "husimi"),
+                   help="--space: the ensemble's spins: twa (the coherent state's truncated "
+                   "Wigner Gaussian, default) or husimi (its Q function, length (j+1)ħ)")
     add_spin_structure_argument(p)
     add_units_arguments(p)
     add_field_arguments(p)
@@ -154,6 +160,8 @@ def run(args: argparse.Namespace) -> int:
     if args.space is not None:
         return run_space(args)
     _check_args(args)
+    if args.spin_distribution is not None:
+        raise UsageError("--spin-distribution is for 3D spaces (--space s3)")
     fields = fields_from_args(args)
     spin_defaulted = take_default_spin(args, DEFAULT_SPIN)
     manifold = make_surface(args.surface, dict(args.param))
@@ -230,7 +238,8 @@ def run_space(args: argparse.Namespace) -> int:
                             wavenumber=tuple(args.wavevector), spin_direction=tuple(direction),
                             width=args.width, t_end=args.t_end, samples=args.samples,
                             ensemble=args.ensemble, seed=args.seed, hbar=args.hbar,
-                            mass=args.mass, progress=report)
+                            mass=args.mass, progress=report,
+                            spin_distribution=args.spin_distribution or "twa")
     elapsed = time.perf_counter() - t0
     if args.out is not None:
         save_npz(args.out, cmp.arrays())

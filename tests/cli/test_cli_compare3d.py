@@ -89,3 +89,21 @@ def test_surface_flags_still_checked(capsys):
                  "--width", "0.3", "--t-end", "0.1", "--quiet"])
     _, err = capsys.readouterr()
     assert code == 2 and "needs --wavenumber" in err
+
+
+def test_spin_distribution_flag(capsys):
+    """--spin-distribution picks the ensemble's spins (twa by default); surfaces refuse it."""
+    import json
+
+    got = {}
+    for dist in (None, "twa", "husimi"):
+        extra = [] if dist is None else ["--spin-distribution", dist]
+        code, out, err = run(capsys, *S3, *extra, "--json")
+        assert code == 0, err
+        got[dist] = json.loads(out)
+    assert got[None]["spin_distribution"] == got["twa"]["spin_distribution"] == "twa"
+    assert got["husimi"]["spin_distribution"] == "husimi"
+    assert got[None]["max_distance_ensemble"] == got["twa"]["max_distance_ensemble"]
+    code, out, err = run(capsys, "compare", "--at", "1", "0.5", "--wavenumber", "5",
+                         "--width", "0.3", "--t-end", "0.1", "--spin-distribution", "twa")
+    assert code == 2 and out == "" and "3D spaces" in err and err.count("\n") == 1
