@@ -14,7 +14,8 @@ and keeps its traceback.
 
 from __future__ import annotations
 
-__all__ = ["CurvedspinError", "InputError", "ConvergenceError", "MemoryLimitError"]
+__all__ = ["CurvedspinError", "InputError", "ConvergenceError", "MemoryLimitError",
+           "finite_number"]
 
 
 class CurvedspinError(Exception):
@@ -51,3 +52,21 @@ class ConvergenceError(CurvedspinError, RuntimeError):
 
 class MemoryLimitError(CurvedspinError, MemoryError):
     """The problem would not fit in the memory available (estimated before allocating)."""
+
+
+def finite_number(name: str, value: object, error: type[InputError] = InputError
+                  ) -> float | None:
+    """``value`` as a finite float (None stays None), else ``error`` naming ``name``: the
+    one check of the numbers of the field settings, classical and quantum alike (here, so
+    that neither side imports the other's sympy-using modules for it)."""
+    import math
+
+    if value is None:
+        return None
+    try:
+        v = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise error(f"{name} must be a number, got {value!r}", params=(name,)) from None
+    if not math.isfinite(v):
+        raise error(f"{name} must be finite, got {value!r}", params=(name,))
+    return v

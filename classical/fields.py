@@ -50,6 +50,7 @@ import sympy as sp
 
 from .cache import per_manifold
 from .charts import Atlas, _transfer, atlas
+from .errors import finite_number
 from .forms import TrajectoryError, system_for
 from .formula import FormulaError, parse_formula
 from .geometry import Manifold
@@ -66,15 +67,7 @@ _KEYS = ("charge", "flux", "field", "potential", "hbar")
 
 
 def _finite(name: str, value: object) -> float | None:
-    if value is None:
-        return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise TrajectoryError(f"{name} must be a number, got {value!r}", params=(name,)) from None
-    if not math.isfinite(v):
-        raise TrajectoryError(f"{name} must be finite, got {value!r}", params=(name,))
-    return v
+    return finite_number(name, value, TrajectoryError)
 
 
 @dataclass(frozen=True)

@@ -11,8 +11,6 @@ from fractions import Fraction
 
 import numpy as np
 
-from curvedspin.classical.errors import InputError
-
 __all__ = ["AxisymExact"]
 
 
@@ -38,7 +36,10 @@ class AxisymExact:
     windows [0, 2π) and [t_0, t_1).
 
     ``fields`` and ``gauge`` are passed to :func:`axisym_spectrum` (a magnetic field,
-    potential or ordering term): the state's components are then read in that gauge of A.
+    potential or ordering term): the state's components are then read in that gauge of A —
+    unless ``packet_centre`` (a chart point) is given: the state is then a packet about it
+    in the radial gauge of the charge's connection, carried to the blocks' gauge
+    (:func:`~.packet_gauge.to_axisym_gauge`).
 
     ``prune`` > 0 drops the blocks (outside a contiguous m-range) whose weight is below it
     after projection; ``pruned_weight`` is what they carried (the state is not renormalised).
@@ -85,7 +86,7 @@ class AxisymExact:
         self.xyz = manifold.embed(T, P)                                   # (n_t, n_phi, 3)
         self.offset = float(self.ms[0] - math.floor(self.ms[0]))
         psi0 = np.asarray(state(T, P), dtype=complex)
-        if spec.charge_potential is not None:
+        if spec.charge_potential is not None and packet_centre is not None:
             psi0 = self._to_gauge(psi0, T, P, packet_centre, fields, hbar)
         self._phase = np.exp(-1j * np.outer(np.array([float(m) for m in self.ms]), self.phi))
         tw, sign = self._chart_t(self.t, spin_structure)
@@ -120,9 +121,6 @@ class AxisymExact:
         from .packet_gauge import to_axisym_gauge
         from .packets import chart_centre, normal_coordinates
 
-        if centre is None:
-            raise InputError("a packet in a magnetic field needs its centre (packet_centre) "
-                             "to be carried to the blocks' gauge")
         fields = make_fields(fields)
         if fields.flux is not None:
             area = float(np.sum(self.weights))

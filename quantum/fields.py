@@ -30,8 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from curvedspin.classical.errors import InputError
-from curvedspin.classical.fields import _finite  # one check of the numbers for both sides
+from curvedspin.classical.errors import InputError, finite_number
+
+_finite = finite_number
 
 __all__ = ["Fields", "ORDERINGS", "make_fields", "NO_FIELDS", "evaluate_formula",
            "parse_field_formula"]

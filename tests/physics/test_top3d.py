@@ -60,19 +60,19 @@ def test_invariants_over_100_periods(spaces, name):
 
 
 @pytest.mark.slow
-def test_symplectic_energy_error_is_bounded_over_2000_periods(spaces):
-    """Gauss–Legendre (symplectic) on S² × S¹ from the equator, 8 steps per turn: the energy
-    error oscillates at O(h⁶) and does not grow — its envelope over the last 5% of 2·10³
-    periods is within 20% of that over the first 5%. (10⁴ periods, as the issue asks, take
-    106 s on a quiet 2-core machine with the Python Gauss step: measured, passing, and left
-    out of the suite until the step is faster.)"""
+def test_symplectic_energy_error_is_bounded_over_10000_periods(spaces):
+    """Gauss–Legendre (symplectic) on S² × S¹ from the equator, 8 steps per turn, 10⁴
+    periods (the issue's count; ~110 s on a quiet 2-core machine, the suite's longest test):
+    the energy error oscillates at O(h⁶) and does not grow — its envelope over the last 5%
+    of the run is within 20% of that over the first 5% (a secular drift of the same size
+    would double it), and it stays below 1e-3 (measured 1.6e-8 at 100 periods)."""
     tr = integrate(spaces["s2xs1"], [math.pi / 2, 0.0, 0.0], [0.1, 1.0, 0.3],
-                   spin_from_vector([0.0, 0.1, 0.2]), 2e3 * 2 * math.pi, samples=4001,
+                   spin_from_vector([0.0, 0.1, 0.2]), 1e4 * 2 * math.pi, samples=8001,
                    method="gauss", steps_per_turn=8)
     err = np.abs(tr.energy / tr.energy[0] - 1)
     assert tr.chart_switches == 0
     assert 0 < err.max() <= 1e-3
-    assert err[-200:].max() <= 1.2 * err[:200].max()
+    assert err[-400:].max() <= 1.2 * err[:400].max()
 
 
 def _r4(M, coords, vec):
