@@ -126,12 +126,7 @@ def solve_space(space: str = "s3", *, params: Mapping[str, str | float] | None =
     from .fields import make_fields
 
     fields = make_fields(fields)
-    if fields.magnetic:
-        raise InputError("3D spaces take no magnetic field here (its flux is a 2-form on a "
-                         "surface); they take a potential and xi", params=("flux", "field"))
-    if fields.ordering == "dacosta":
-        raise InputError("the da Costa term needs a surface embedded in R³; a 3D space "
-                         "takes the ordering laplace (with xi)", params=("ordering",))
+    check_space_fields(fields)
     from curvedspin.classical.spaces import resolve_space_params
 
     j = parse_spin(spin)
@@ -186,6 +181,16 @@ def solve_space(space: str = "s3", *, params: Mapping[str, str | float] | None =
     res.multiplets = group_multiplets(res.eigenvalues, GROUP_RTOL_3D[method])
     res.timings["total_s"] = time.perf_counter() - t0
     return res
+
+
+def check_space_fields(fields) -> None:
+    """Refuse what a 3D space does not take: a magnetic field, the da Costa term."""
+    if fields.magnetic:
+        raise InputError("3D spaces take no magnetic field here (its flux is a 2-form on a "
+                         "surface); they take a potential and xi", params=("flux", "field"))
+    if fields.ordering == "dacosta":
+        raise InputError("the da Costa term needs a surface embedded in R³; a 3D space "
+                         "takes the ordering laplace (with xi)", params=("ordering",))
 
 
 def _scalar_curvature(manifold, coords: np.ndarray) -> np.ndarray:

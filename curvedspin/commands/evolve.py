@@ -235,9 +235,6 @@ def run_space(args: argparse.Namespace) -> int:
     if args.resolution is not None and args.resolution < 3:
         raise UsageError(f"--resolution must be an integer ≥ 3, got {args.resolution}")
     check_times(args.t_end, args.dt, args.samples)
-    if not fields_from_args(args).trivial:
-        raise UsageError("evolve --space takes no fields or orderings yet (eigs --space "
-                         "takes a potential and --xi)")
     spin_defaulted = take_default_spin(args, DEFAULT_SPIN)
     with one_line_warnings(args.quiet), terminal_progress("evolve", args.quiet) as report:
         result = evolve_space_packet(
@@ -245,6 +242,7 @@ def run_space(args: argparse.Namespace) -> int:
             wavenumber=tuple(args.wavevector), spin_direction=tuple(direction),
             width=args.width, t_end=args.t_end, samples=args.samples, method=args.method,
             resolution=args.resolution, propagator=args.propagator or "auto", dt=args.dt,
+            fields=fields_from_args(args),
             spin_structure=args.spin_structure, hbar=args.hbar, mass=args.mass,
             progress=report)
     if args.out is not None:

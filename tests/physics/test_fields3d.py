@@ -72,3 +72,36 @@ def test_refusals(fields, method, match):
     with pytest.raises(InputError, match=match):
         solve_space("t3", spin=0, k=2, method=method,
                     resolution=None if method == "spectral" else 6, fields=fields)
+
+
+# ------------------------------------------------------------------------- evolution
+@pytest.mark.filterwarnings("ignore::UserWarning")
+def test_evolve_space_with_a_potential_and_xi():
+    """A constant potential V = −5 moves only the phase (centroids equal to rounding, the
+    energy −5 exactly: the propagators run on H − V_min·M); cos x keeps the norm on the
+    sparse path (the Bloch reduction is off); ξR on S³ shifts the energy by (ħ²/2m)ξR = 1.5
+    and nothing else, spectral and Bloch alike."""
+    from curvedspin.quantum.evolution3d import evolve_space_packet
+
+    kw = dict(spin=1, at=(3.0, 3.0, 3.0), wavenumber=(2.0, 0.0, 0.0), width=0.35, t_end=0.3,
+              samples=4, method="grid", resolution=8, propagator="chebyshev")
+    a = evolve_space_packet("t3", **kw)
+    b = evolve_space_packet("t3", **kw, fields={"potential": "-5"})
+    np.testing.assert_allclose(b.data["centroid"], a.data["centroid"], atol=1e-10)
+    np.testing.assert_allclose(b.data["energy"] - a.data["energy"], -5.0, atol=1e-10)
+    c = evolve_space_packet("t3", **{**kw, "propagator": "cn"},
+                            fields={"potential": "0.5*cos(x)"})
+    np.testing.assert_allclose(c.data["norm"], 1.0, atol=1e-12)
+    assert c.info["reduced_axes"] == [] and c.to_dict()["potential"] == "0.5*cos(x)"
+    s3 = dict(spin=1, at=(0.7, 0.3, 0.2), wavenumber=(0, 4.0, 0), width=0.3, t_end=0.1,
+              samples=3)
+    for extra in ({}, {"method": "grid", "resolution": 6}):
+        plain = evolve_space_packet("s3", **s3, **extra)
+        xi = evolve_space_packet("s3", **s3, **extra, fields={"xi": 0.5})
+        np.testing.assert_allclose(xi.data["energy"] - plain.data["energy"], 1.5, rtol=1e-12)
+        np.testing.assert_allclose(xi.data["centroid"], plain.data["centroid"], atol=1e-12)
+    with pytest.raises(InputError, match="Bloch"):
+        evolve_space_packet("t3", **{**kw, "propagator": "bloch"},
+                            fields={"potential": "cos(x)"})
+    with pytest.raises(InputError, match="spectral basis"):
+        evolve_space_packet("s3", **s3, fields={"potential": "x"})
