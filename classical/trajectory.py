@@ -149,7 +149,8 @@ class Trajectory:
             "period": period, "closed": period is not None,
             "chart_switches": self.chart_switches, "evaluations": self.nfev,
             # the external fields of a surface run (classical.fields)
-            **(self.fields.to_dict() if M.dim == 2 else {}),
+            **(self.fields.to_dict() if M.dim == 2 else
+               {"potential": self.fields.potential}),
         }
 
     def space_state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -286,7 +287,12 @@ def integrate(manifold: Manifold, start: Sequence[float], velocity: Sequence[flo
         raise TrajectoryError(str(exc)) from None
     spec = field_spec(fields, charge=charge, flux=flux, field=field, potential=potential,
                       hbar=hbar)
-    compiled = surface_fields(manifold, spec)
+    if manifold.dim == 2:
+        compiled = surface_fields(manifold, spec)
+    else:
+        from .potential3d import space_potential
+
+        compiled = space_potential(manifold, spec)
     times = np.linspace(0.0, float(t_end), int(samples))
     if method == "gauss":
         if step is None:

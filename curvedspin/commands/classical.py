@@ -122,13 +122,12 @@ def run(args: argparse.Namespace) -> int:
     check_output(args.out, (".npz",), "--out")
     check_output(args.plot, PLOT_FORMATS, "--plot")
     field_flags = [flag for flag, value in (("--charge", args.charge), ("--flux", args.flux),
-                                            ("--field", args.field),
-                                            ("--potential", args.potential))
+                                            ("--field", args.field))
                    if value is not None]
     if args.space is not None:
         if field_flags:
-            raise UsageError(f"{', '.join(field_flags)}: external fields are for surfaces, "
-                             "not for a 3D --space")
+            raise UsageError(f"{', '.join(field_flags)}: a magnetic field is a surface's; a "
+                             "3D --space takes --potential")
         from .classical3d import run_space
 
         return run_space(args)

@@ -59,7 +59,7 @@ def run_space(args: argparse.Namespace) -> int:
     with terminal_progress(f"{args.space}: trajectory", args.quiet) as report:
         traj = integrate(M, start, v, spin_from_vector(s), args.t_end, samples=args.samples,
                          form=args.form, mass=args.mass, method=args.integrator,
-                         callback=report)
+                         callback=report, potential=args.potential)
     period = measure_period(traj)
     inv = trajectory_invariants(traj)
     if args.out is not None:
