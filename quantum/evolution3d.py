@@ -278,7 +278,8 @@ def evolve_space_packet(space: str = "s3", params: Mapping | None = None, *,
     """
     from .evolution import check_times
     from .fields import make_fields
-    from .solve3d import _check_spin_structure, _node_terms, _xi_shift, check_space_fields
+    from .fields3d import check_space_fields, node_terms, xi_shift
+    from .solve3d import _check_spin_structure
     from .threads import one_blas_thread
 
     fields = make_fields(fields)
@@ -324,14 +325,14 @@ def evolve_space_packet(space: str = "s3", params: Mapping | None = None, *,
             out = _run_spectral(p, times, hbar, mass, progress, quiet)
             pts = np.asarray(p.at, float)[None, :] + np.array([[0.0] * 3, [0.1, 0.2, 0.3],
                                                                [0.3, 0.1, 0.2]])
-            shift = _xi_shift(space, p.params, fields, pts, scale)
+            shift = xi_shift(space, p.params, fields, pts, scale)
             out["rec"]["energy"] = [e + shift for e in out["rec"]["energy"]]
         else:
             from .evolution3d_grid import run_grid
 
             out = run_grid(p, times, resolution or DEFAULT_RESOLUTION, propagator, dt,
                             spin_structure, hbar, mass, progress, quiet,
-                            _node_terms(space, fields, scale))
+                            node_terms(space, fields, scale))
     out["info"].update(fields.to_dict())
     out["timings"]["total_s"] = time.perf_counter() - t0
     data = {"t": times, **{k: np.array(v) for k, v in out["rec"].items()},
