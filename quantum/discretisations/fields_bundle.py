@@ -48,6 +48,7 @@ from ..fields import Fields
 if TYPE_CHECKING:
     from curvedspin.classical.geometry import Manifold
 
+    from .intrinsic import IntrinsicTriangulation
     from .mesh import TriangleMesh
 
 __all__ = ["FaceComplex", "FaceQuadrature", "edge_phases", "quantised_total",
@@ -387,12 +388,20 @@ def apply_fields(bundle: DiscreteBundle, fields: Fields | None, *, hbar: float,
     return replace(bundle, phases=phases, potential=potential, info=info)
 
 
-def mesh_fields(bundle: DiscreteBundle, mesh: TriangleMesh, fields: Fields | None, *,
-                hbar: float = 1.0, mass: float = 1.0, manifold: Manifold | None = None,
-                dirac_face: int = 0) -> DiscreteBundle:
+def mesh_fields(bundle: DiscreteBundle, mesh: TriangleMesh | IntrinsicTriangulation,
+                fields: Fields | None, *, hbar: float = 1.0, mass: float = 1.0,
+                manifold: Manifold | None = None, dirac_face: int = 0) -> DiscreteBundle:
     """:func:`apply_fields` on a mesh bundle (``manifold``: the catalogue surface that
     ``mesh`` — then a :class:`~.surface_mesh.SurfaceMesh` — meshes, for formulas in its
-    coordinates and the exact total flux)."""
+    coordinates and the exact total flux).
+
+    ``mesh`` is the triangulation whose faces the bundle's halfedges are: the mesh as given,
+    or its :class:`~.intrinsic.IntrinsicTriangulation` (the default of
+    :func:`~.mesh.mesh_bundle`). Then the face complex is the intrinsic one, a uniform flux is
+    shared by the intrinsic face areas, a formula field is integrated by the vertex rule on the
+    intrinsic faces (it needs only the vertex values, which do not change), and the da Costa
+    mean curvature is the intrinsic cotan Laplacian of the positions (chords across the
+    intrinsic edges)."""
     return apply_fields(
         bundle, fields, hbar=hbar, mass=mass,
         complex_=lambda: mesh_face_complex(bundle),

@@ -18,6 +18,14 @@ real number except at the root face, which then carries K_root − 2πχ; on a c
 mesh χ is even and e^{−2πisχ} = 1, so every face holonomy of e^{isρ} is e^{isK_f}. This is a
 spin structure (the one whose loop lifts vanish on the tree's complement); principal square
 roots of the integer-spin transports would not be one, and give a wrong spectrum.
+
+By default :func:`mesh_bundle` then moves the bundle to the mesh's intrinsic Delaunay
+triangulation (:mod:`.intrinsic`: same vertices and metric, edges flipped until every cotan
+weight is ≥ 0, so the form is positive on any mesh; the vertex frames, hence the gauge, and the
+spin structure carried through the flips; nothing changes on a Delaunay mesh), and reports on
+the mesh (:mod:`.mesh_report`, in ``info["mesh_report"]``). ``intrinsic=False`` is the mesh as
+given (:func:`given_bundle`). ``info["faces"]`` stays the given faces (frames, plots);
+``info["intrinsic_faces"]`` and the halfedge arrays are the triangulation's.
 """
 
 from __future__ import annotations
@@ -35,12 +43,13 @@ from .mesh_checks import (
     _check_face_holonomies,
     _edge_problem,
     _fans_per_vertex,
+    _lift_spin_structure,
     _row_keys,
     check_spin_structure,
 )
 
 __all__ = ["TriangleMesh", "MeshError", "icosphere", "geodesic_sphere", "mesh_bundle",
-           "face_holonomy",
+           "given_bundle", "delaunay_bundle", "face_holonomy",
            "total_holonomy", "check_spin_structure"]
 
 
@@ -336,62 +345,46 @@ def _vertex_angles(mesh: TriangleMesh) -> tuple[np.ndarray, np.ndarray]:
     return phi, theta
 
 
-def _lift_spin_structure(mesh: TriangleMesh, rho_he: np.ndarray, K_f: np.ndarray,
-                         constrained: np.ndarray, edge_of_he: np.ndarray,
-                         sign_he: np.ndarray, rho_e: np.ndarray) -> tuple[np.ndarray, bool]:
-    """Add 2π multiples to the edge angles so that the holonomy of every constrained face
-    (all three vertices interior) is exactly K_f.
-
-    A breadth-first spanning tree of the dual graph is grown from the unconstrained faces
-    (which absorb any remainder: their holonomy never enters the operator) or, on a closed
-    mesh, from face 0, which keeps the remainder −2πχ. Returns the lifted angles and whether
-    they are a spin structure (that remainder an even multiple of 2π: always, for a closed
-    orientable surface).
-    """
-    nf = len(mesh.faces)
-    hol = rho_he.reshape(nf, 3).sum(axis=1)
-    dev = np.rint((hol - K_f) / (2 * math.pi)).astype(np.int64)
-    dev[~constrained] = 0
-    if np.max(np.abs((hol - K_f - 2 * math.pi * dev)[constrained]), initial=0) > 1e-6:
-        raise MeshError("face holonomies do not match the angle defects (inconsistent mesh)")
-    twin = mesh.twin
-    depth = np.full(nf, -1)
-    parent_he = np.full(nf, -1)
-    roots = np.flatnonzero(~constrained) if np.any(~constrained) else np.array([0])
-    depth[roots] = 0
-    frontier, levels = roots, [roots]
-    while frontier.size:
-        hs = (3 * frontier[:, None] + np.arange(3)).reshape(-1)
-        hs = hs[twin[hs] >= 0]
-        nb = twin[hs] // 3
-        new = (depth[nb] == -1) & constrained[nb]
-        faces_new, first = np.unique(nb[new], return_index=True)
-        depth[faces_new] = len(levels)
-        parent_he[faces_new] = twin[hs[new][first]]  # the child's halfedge facing the parent
-        frontier = faces_new
-        if faces_new.size:
-            levels.append(faces_new)
-    if np.any(depth[constrained] < 0):
-        raise MeshError("the mesh is not connected")
-    lifted = rho_e.copy()
-    for faces in reversed(levels[1:]):
-        he = parent_he[faces]
-        t = -dev[faces] * sign_he[he]
-        np.add.at(lifted, edge_of_he[he], 2 * math.pi * t)
-        np.add.at(dev, twin[he] // 3, dev[faces])
-        dev[faces] = 0
-    # what is left sits on the roots: on a closed mesh Σ dev = −χ, a spin structure iff even
-    return lifted, bool(np.all(dev[roots][constrained[roots]] % 2 == 0))
-
-
 def mesh_bundle(mesh: TriangleMesh, fields: Fields | None = None, *, hbar: float = 1.0,
-                mass: float = 1.0) -> DiscreteBundle:
+                mass: float = 1.0, intrinsic: bool = True) -> DiscreteBundle:
     """The cotan / Levi-Civita bundle of an oriented triangle mesh (validated first).
 
-    Boundary vertices are Dirichlet nodes (ψ = 0): the particle is confined to the surface.
-    ``fields`` (formulas in x, y, z) fill ``phases`` and ``potential`` (energy units, given
-    ``hbar`` and ``mass``): :func:`~.fields_bundle.mesh_fields`.
+    ``intrinsic`` (default): on the mesh's intrinsic Delaunay triangulation (same vertices
+    and metric, edges flipped until every cotan weight is ≥ 0: :mod:`.intrinsic`), so the form
+    is positive on any mesh; False: the mesh as given. Boundary vertices are Dirichlet nodes
+    (ψ = 0): the particle is confined to the surface. ``fields`` (formulas in x, y, z) fill
+    ``phases`` and ``potential`` (energy units, given ``hbar`` and ``mass``), on the faces the
+    operator uses: :func:`~.fields_bundle.mesh_fields`. ``info["mesh_report"]`` is the
+    :class:`~.mesh_report.MeshReport`.
     """
+    bundle = given_bundle(mesh)
+    bundle, geometry = delaunay_bundle(mesh, bundle, intrinsic)
+    if fields is None or fields.trivial:
+        return bundle
+    from .fields_bundle import mesh_fields
+
+    return mesh_fields(bundle, geometry, fields, hbar=hbar, mass=mass)
+
+
+def delaunay_bundle(mesh: TriangleMesh, bundle: DiscreteBundle, intrinsic: bool = True
+                    ) -> tuple[DiscreteBundle, TriangleMesh]:
+    """``bundle`` (of ``mesh`` as given) on the intrinsic Delaunay triangulation if
+    ``intrinsic``, with its :class:`~.mesh_report.MeshReport` in ``info["mesh_report"]``.
+    Returns the bundle and the triangulation its faces are (for :func:`~.fields_bundle.
+    mesh_fields`: the mesh itself, or an :class:`~.intrinsic.IntrinsicTriangulation`)."""
+    from .intrinsic import intrinsic_bundle
+    from .mesh_report import build_report
+
+    geometry, tri = mesh, None
+    if intrinsic:
+        bundle, tri = intrinsic_bundle(mesh, bundle)
+        geometry = tri
+    bundle.info["mesh_report"] = build_report(mesh, tri)
+    return bundle, geometry
+
+
+def given_bundle(mesh: TriangleMesh) -> DiscreteBundle:
+    """The cotan / Levi-Civita bundle of ``mesh`` as given (validated first), no fields."""
     mesh.validate()
     tail, head, twin = mesh.tails, mesh.heads, mesh.twin
     alpha = mesh.corner_angles
@@ -437,13 +430,10 @@ def mesh_bundle(mesh: TriangleMesh, fields: Fields | None = None, *, hbar: float
         info={"method": "mesh", "faces": mesh.faces, "face_curvature": K_f,
               "constrained_faces": constrained, "halfedge_edge": edge_of_he,
               "halfedge_sign": sign_he, "euler_characteristic": mesh.euler_characteristic,
-              "closed": mesh.is_closed, "corner_offsets": mesh.offsets},
+              "closed": mesh.is_closed, "corner_offsets": mesh.offsets,
+              "halfedge_angle": phi, "intrinsic": False},
     )
-    if fields is None or fields.trivial:
-        return bundle
-    from .fields_bundle import mesh_fields
-
-    return mesh_fields(bundle, mesh, fields, hbar=hbar, mass=mass)
+    return bundle
 
 
 def face_holonomy(bundle: DiscreteBundle) -> np.ndarray:

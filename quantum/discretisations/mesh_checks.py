@@ -2,11 +2,14 @@
 faces or of inconsistent orientation, non-manifold vertices (several fans), and a fast row
 key for duplicate faces (used by
 :meth:`curvedspin.quantum.discretisations.mesh.TriangleMesh.validate`); and the check that a
-mesh bundle's lifted angles are a spin structure (:func:`check_spin_structure`).
+mesh bundle's lifted angles are a spin structure (:func:`check_spin_structure`), and the lift
+of a mesh's transport angles to one along a spanning tree of the dual graph
+(:func:`_lift_spin_structure`).
 """
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -96,3 +99,51 @@ def check_spin_structure(bundle: DiscreteBundle, tol: float = 1e-9) -> None:
     _check_face_holonomies(s * bundle.angles[e], bundle.info["face_curvature"],
                            bundle.info["constrained_faces"],
                            bundle.info["euler_characteristic"], tol)
+
+
+def _lift_spin_structure(mesh: TriangleMesh, rho_he: np.ndarray, K_f: np.ndarray,
+                         constrained: np.ndarray, edge_of_he: np.ndarray,
+                         sign_he: np.ndarray, rho_e: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Add 2π multiples to the edge angles so that the holonomy of every constrained face
+    (all three vertices interior) is exactly K_f.
+
+    A breadth-first spanning tree of the dual graph is grown from the unconstrained faces
+    (which absorb any remainder: their holonomy never enters the operator) or, on a closed
+    mesh, from face 0, which keeps the remainder −2πχ. Returns the lifted angles and whether
+    they are a spin structure (that remainder an even multiple of 2π: always, for a closed
+    orientable surface).
+    """
+    nf = len(mesh.faces)
+    hol = rho_he.reshape(nf, 3).sum(axis=1)
+    dev = np.rint((hol - K_f) / (2 * math.pi)).astype(np.int64)
+    dev[~constrained] = 0
+    if np.max(np.abs((hol - K_f - 2 * math.pi * dev)[constrained]), initial=0) > 1e-6:
+        raise MeshError("face holonomies do not match the angle defects (inconsistent mesh)")
+    twin = mesh.twin
+    depth = np.full(nf, -1)
+    parent_he = np.full(nf, -1)
+    roots = np.flatnonzero(~constrained) if np.any(~constrained) else np.array([0])
+    depth[roots] = 0
+    frontier, levels = roots, [roots]
+    while frontier.size:
+        hs = (3 * frontier[:, None] + np.arange(3)).reshape(-1)
+        hs = hs[twin[hs] >= 0]
+        nb = twin[hs] // 3
+        new = (depth[nb] == -1) & constrained[nb]
+        faces_new, first = np.unique(nb[new], return_index=True)
+        depth[faces_new] = len(levels)
+        parent_he[faces_new] = twin[hs[new][first]]  # the child's halfedge facing the parent
+        frontier = faces_new
+        if faces_new.size:
+            levels.append(faces_new)
+    if np.any(depth[constrained] < 0):
+        raise MeshError("the mesh is not connected")
+    lifted = rho_e.copy()
+    for faces in reversed(levels[1:]):
+        he = parent_he[faces]
+        t = -dev[faces] * sign_he[he]
+        np.add.at(lifted, edge_of_he[he], 2 * math.pi * t)
+        np.add.at(dev, twin[he] // 3, dev[faces])
+        dev[faces] = 0
+    # what is left sits on the roots: on a closed mesh Σ dev = −χ, a spin structure iff even
+    return lifted, bool(np.all(dev[roots][constrained[roots]] % 2 == 0))

@@ -33,8 +33,9 @@ from .mesh import (
     TriangleMesh,
     _vertex_angles,
     check_spin_structure,
+    delaunay_bundle,
+    given_bundle,
     icosphere,
-    mesh_bundle,
 )
 
 __all__ = ["mesh_surface", "surface_mesh_bundle", "SurfaceMesh"]
@@ -192,23 +193,38 @@ def _flip_across_seam(bundle: DiscreteBundle, mesh: SurfaceMesh, axis: int) -> n
 
 def surface_mesh_bundle(manifold: Manifold, resolution: int,
                         spin_structure: str | None = None, fields: Fields | None = None, *,
-                        hbar: float = 1.0, mass: float = 1.0) -> DiscreteBundle:
+                        hbar: float = 1.0, mass: float = 1.0,
+                        intrinsic: bool | None = None) -> DiscreteBundle:
     """The mesh bundle of a catalogue surface, with the requested spin structure and
     ``fields`` (formulas in the surface's coordinates and x, y, z; energy units given
-    ``hbar``, ``mass``: :func:`~.fields_bundle.mesh_fields`)."""
+    ``hbar``, ``mass``: :func:`~.fields_bundle.mesh_fields`).
+
+    ``intrinsic``: on the intrinsic Delaunay triangulation of the mesh (:mod:`.intrinsic`),
+    the spin structure chosen on the mesh as given and carried through the flips. None (the
+    default) is True for the icosphere meshes (sphere, spheroid) and False for the structured
+    (u¹, u²) grids: those are smooth, regular and all but Delaunay (the curved height field's
+    most negative weight is −0.009 at resolution 24, the others ≥ −1e-15), and flipping their
+    few non-Delaunay diagonals makes the diagonal pattern irregular, which keeps the order
+    h² but not its clean constant (the height field's 8th level at resolution 24: error
+    0.0068 against 0.0050 as given) that tests/physics/test_surface_consistency.py checks.
+    """
     from .fields_bundle import mesh_fields
 
     mesh = mesh_surface(manifold, resolution)
+    if intrinsic is None:
+        intrinsic = mesh.shape is None and manifold.name in ("sphere", "spheroid")
     bundle = _with_spin_structure(manifold, mesh, spin_structure)
-    return mesh_fields(bundle, mesh, fields, hbar=hbar, mass=mass, manifold=manifold)
+    bundle, geometry = delaunay_bundle(mesh, bundle, intrinsic)
+    return mesh_fields(bundle, geometry, fields, hbar=hbar, mass=mass, manifold=manifold)
 
 
 def _with_spin_structure(manifold: Manifold, mesh: SurfaceMesh,
                          spin_structure: str | None) -> DiscreteBundle:
-    """The bundle of ``mesh`` with the requested spin structure (module docstring)."""
+    """The bundle of ``mesh`` as given with the requested spin structure (module
+    docstring)."""
     from dataclasses import replace
 
-    bundle = mesh_bundle(mesh)
+    bundle = given_bundle(mesh)
     bundle.info["coords"] = mesh.coords
     periodic = mesh.shape is not None
     if spin_structure is not None and spin_structure not in SPIN_STRUCTURES:
