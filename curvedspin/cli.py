@@ -11,9 +11,13 @@ to a temporary name and renamed, so a failed run leaves none behind.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import importlib
 import os
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -77,37 +81,148 @@ def os_error_text(exc: OSError) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point: returns the exit status (0 success, 2 bad input)."""
+    """Entry point: returns the exit status (0 success, 2 bad input, 130 interrupted).
+
+    Every refusal is one line: library warnings (numpy's, scipy's) raised during a run
+    that ends in an error are dropped (:func:`~curvedspin.commands.common.pending_warnings`),
+    a failing stdout (closed, full, a reader gone) is reported or quiet, never a traceback,
+    and a second Ctrl-C ends the process at once with the same one line."""
     configure_process()
+    _open_standard_streams()
     from .classical.errors import CurvedspinError
+    from .commands.common import pending_warnings
 
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or (argv[0] not in SUBCOMMANDS
                     and argv[0] not in ("-h", "--help", "--version")):
         argv = [next(iter(SUBCOMMANDS)), *argv]
+    previous = _second_interrupt_exits()
     try:
-        args = build_parser().parse_args(argv)
-        return args.func(args)
+        with pending_warnings() as pending:
+            args = build_parser().parse_args(argv)
+            from .commands.common import validate_args
+
+            validate_args(args)
+            status = args.func(args)
+            _flush_stdout()
+            pending.show()
+        return status
     except CurvedspinError as exc:
-        print(f"{PROG}: error: {exc.message_for_flags()}", file=sys.stderr)
-        return 2
+        return _error(exc.message_for_flags())
     except MemoryError:
-        print(f"{PROG}: error: out of memory: lower --resolution or --k", file=sys.stderr)
-        return 2
+        return _error("out of memory: lower --resolution or --k")
     except BrokenPipeError:
-        # the reader went away (`curvedspin | head`): nothing is wrong, and nothing more
-        # can be said on that stream; point it at /dev/null so the interpreter's own flush
-        # at exit stays quiet
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
+        return _quiet_stdout()
+    except RecursionError:
+        return _error("the input is nested too deeply (recursion limit reached)")
+    except (OverflowError, FloatingPointError) as exc:
+        reason = exc.args[-1] if exc.args else "overflow"   # (errno, text) from math
+        return _error(f"a number is out of range ({reason}): use smaller values")
     except OSError as exc:
         # the last guard of the one-line contract: outputs are checked before the work and
         # written through atomic_write (OutputError), but the OS can still fail a file late
-        print(f"{PROG}: error: {os_error_text(exc)}", file=sys.stderr)
-        return 2
+        if _is_stdout_error(exc):
+            return _error(f"cannot write to standard output: {os_error_text(exc)}",
+                          quiet_stdout=True)
+        return _error(os_error_text(exc))
+    except UnicodeEncodeError:
+        return _error("the output cannot be written in this terminal's encoding (set "
+                      "PYTHONIOENCODING=utf-8)", quiet_stdout=True)
     except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
+        # further Ctrl-C stay ignored until the process has exited (a second one during
+        # the interpreter's shutdown would otherwise kill it by the signal)
+        _signal_ignore()
+        previous = None
+        print(f"{PROG}: interrupted", file=sys.stderr, flush=True)
         return 130
+    finally:
+        _restore_interrupt(previous)
+
+
+def _error(text: str, quiet_stdout: bool = False) -> int:
+    """Print ``curvedspin: error: TEXT`` (one line) and return 2; ``quiet_stdout``: point a
+    failing stdout at /dev/null first, so the interpreter's flush at exit stays quiet."""
+    if quiet_stdout:
+        _quiet_stdout()
+    print(f"{PROG}: error: {' '.join(text.split())}", file=sys.stderr, flush=True)
+    return 2
+
+
+def _flush_stdout() -> None:
+    """Flush stdout inside the error handling (a full disk shows here, not at exit)."""
+    if sys.stdout is not None:
+        sys.stdout.flush()
+
+
+def _is_stdout_error(exc: OSError) -> bool:
+    """Whether ``exc`` came from writing stdout (no file name, and stdout holds unwritten
+    bytes or is the failing stream)."""
+    return exc.filename is None and exc.filename2 is None and exc.errno in (
+        errno.ENOSPC, errno.EPIPE, errno.EBADF, errno.EIO, errno.EFBIG, errno.EDQUOT)
+
+
+def _quiet_stdout() -> int:
+    """The reader went away (``curvedspin | head``) or stdout failed: nothing more can be
+    said on that stream; point it at /dev/null so the interpreter's own flush at exit
+    stays quiet. Returns 0 (the conventional quiet exit of a closed pipe)."""
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, AttributeError, ValueError):
+        pass
+    return 0
+
+
+def _open_standard_streams() -> None:
+    """Standard streams the caller closed (``curvedspin >&-``) are opened on /dev/null, so
+    that no output file is created as descriptor 1 and written by print."""
+    for fd in (0, 1, 2):
+        try:
+            os.fstat(fd)
+        except OSError:
+            with contextlib.suppress(OSError):
+                null = os.open(os.devnull, os.O_RDWR)
+                if null != fd:
+                    os.dup2(null, fd)
+                    os.close(null)
+    # Python leaves sys.stdout/sys.stderr None for a descriptor closed at its start
+    for name in ("stdout", "stderr"):
+        if getattr(sys, name) is None:
+            setattr(sys, name, open(os.devnull, "w"))  # for the process
+
+
+def _second_interrupt_exits():
+    """Install the SIGINT handler: the first Ctrl-C raises KeyboardInterrupt (the run
+    unwinds, removing its temporary files), a second one during that unwinding prints the
+    one line and exits 130 at once, without a traceback. Returns the previous handler."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    seen = [False]
+
+    def handler(signum, frame):
+        if seen[0]:
+            with contextlib.suppress(OSError, ValueError):
+                os.write(2, f"{PROG}: interrupted\n".encode())
+            os._exit(130)
+        seen[0] = True
+        raise KeyboardInterrupt
+
+    try:
+        return signal.signal(signal.SIGINT, handler)
+    except (ValueError, OSError):
+        return None
+
+
+def _signal_ignore() -> None:
+    """Ignore further Ctrl-C while the interrupted run reports and exits."""
+    if threading.current_thread() is threading.main_thread():
+        with contextlib.suppress(ValueError, OSError):
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _restore_interrupt(previous) -> None:
+    if previous is not None and threading.current_thread() is threading.main_thread():
+        with contextlib.suppress(ValueError, OSError, TypeError):
+            signal.signal(signal.SIGINT, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

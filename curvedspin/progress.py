@@ -24,7 +24,7 @@ _TICKS = 1000
 def terminal_progress(desc: str, quiet: bool = False) -> Iterator[ProgressCallback | None]:
     """A callback drawing a tqdm bar labelled ``desc`` on stderr (closed on exit), or None
     when ``quiet`` or stderr is not a terminal."""
-    if quiet or not sys.stderr.isatty():
+    if quiet or sys.stderr is None or not sys.stderr.isatty():
         yield None
         return
     from tqdm import tqdm

@@ -44,6 +44,7 @@ __all__ = ["EvolutionError", "CrankNicolson", "Chebyshev", "Krylov", "EigenDecom
            "check_times", "DENSE_LIMIT"]
 
 DENSE_LIMIT = 4000   # unknowns up to which EigenDecomposition diagonalises densely
+MAX_STEPS = 10_000_000   # time steps of a fixed dt (check_times)
 
 
 class EvolutionError(InputError):
@@ -59,6 +60,10 @@ def check_times(t_end: float, dt: float | None = None, samples: int = 2) -> np.n
         raise EvolutionError(f"dt must be positive, got {dt:g}")
     if dt is not None and dt > t_end:
         raise EvolutionError(f"dt = {dt:g} is larger than t-end = {t_end:g}")
+    if dt is not None and t_end / dt > MAX_STEPS:
+        # a dt too small to be used (1e-300) is an error, not silently replaced
+        raise EvolutionError(f"dt = {dt:g} gives t-end/dt = {t_end / dt:.3g} steps, more "
+                             f"than {MAX_STEPS:,}: a larger dt")
     if isinstance(samples, bool) or int(samples) != samples or samples < 2:
         raise EvolutionError(f"samples must be an integer ≥ 2 (0 and t-end), got {samples}")
     return np.linspace(0.0, t_end, int(samples))

@@ -21,7 +21,8 @@ from .discretisations import _MAX_RESOLUTION, _icosphere_surface, estimate_dof
 if TYPE_CHECKING:
     from curvedspin.classical.geometry import Manifold
 
-__all__ = ["estimate_memory", "available_memory", "check_fits", "LARGE_SOLVE"]
+__all__ = ["estimate_memory", "available_memory", "check_fits", "LARGE_SOLVE",
+           "memory_limit_variable", "MEMORY_ENV", "check_states_fit"]
 
 
 # calibration of estimate_memory (README, "Eigen-solver"): peak RSS (getrusage, /usr/bin/time
@@ -50,11 +51,31 @@ def estimate_memory(dof: int, k: int, complex_valued: bool = True) -> int:
     return int(1.1 * (_BYTES_BASE + dof * (per_dof + value * (m + b))))
 
 
+MEMORY_ENV = "CURVEDSPIN_MEMORY_LIMIT"
+
+
+def memory_limit_variable() -> float | None:
+    """The byte count of ``CURVEDSPIN_MEMORY_LIMIT`` (None when unset); anything but a
+    positive finite number (``2e9``; a unit suffix is not understood) is an InputError."""
+    text = os.environ.get(MEMORY_ENV)
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise InputError(f"{MEMORY_ENV}={text[:40]!r}: expected a positive number of bytes "
+                         "(e.g. 2e9)")
+    return value
+
+
 def available_memory() -> int:
     """MemAvailable from /proc/meminfo (bytes); a large number where it cannot be read.
     ``CURVEDSPIN_MEMORY_LIMIT`` (bytes) overrides it."""
-    if "CURVEDSPIN_MEMORY_LIMIT" in os.environ:
-        return int(float(os.environ["CURVEDSPIN_MEMORY_LIMIT"]) / 0.8)
+    limit = memory_limit_variable()
+    if limit is not None:
+        return int(limit / 0.8)
     try:
         with open("/proc/meminfo") as fh:
             for line in fh:
@@ -102,3 +123,17 @@ def check_fits(manifold: Manifold | None, method: str, resolution: int | None, k
             f"{limit / 2**30:.1f} GiB available: lower resolution or k, or use a "
             "coarser mesh", params=("resolution", "k"))
     return dof
+
+
+def check_states_fit(states: int, unknowns: int, what: str, *, bytes_per_entry: int = 16,
+                     params: tuple[str, ...] = ()) -> int:
+    """Refuse, with the numbers, ``states`` arrays of ``unknowns`` entries (complex: 16
+    bytes each) that would not fit in the memory available: the cost estimate of the time
+    evolutions (recorded snapshots), the comparisons and the ensembles. Returns the bytes."""
+    need = int(states) * int(unknowns) * bytes_per_entry
+    limit = int(0.8 * available_memory())
+    if need > limit:
+        raise MemoryLimitError(
+            f"{what}: {states:,} x {unknowns:,} entries need about {need / 2**30:.1f} GiB, "
+            f"more than the {limit / 2**30:.1f} GiB available", params=params)
+    return need

@@ -27,7 +27,6 @@ orthonormal frame at the start, the invariants (energy, Casimir, Killing charges
 from __future__ import annotations
 
 import argparse
-import json
 from functools import lru_cache
 from pathlib import Path
 
@@ -39,6 +38,7 @@ from .common import (
     atomic_write,
     check_output,
     format_params,
+    json_text,
     positive_float,
     real_number,
     save_npz,
@@ -164,7 +164,7 @@ def run(args: argparse.Namespace) -> int:
     if args.plot is not None:
         atomic_write(args.plot, lambda tmp: plot_trajectory(traj, tmp))
     info = summary(traj, args, period)
-    print(json.dumps(info) if args.json else format_summary(info))
+    print(json_text(info) if args.json else format_summary(info))
     return 0
 
 

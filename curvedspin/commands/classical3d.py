@@ -18,9 +18,8 @@ components, (T, 3)), ``energy, casimir`` (T,) and ``killing`` (T, fields).
 from __future__ import annotations
 
 import argparse
-import json
 
-from .common import UsageError, atomic_write, format_params, save_npz
+from .common import UsageError, atomic_write, format_params, json_text, save_npz
 
 
 def run_space(args: argparse.Namespace) -> int:
@@ -81,7 +80,7 @@ def run_space(args: argparse.Namespace) -> int:
                 spin=[float(x) for x in s], invariants=inv, max_drift=inv["max_drift"])
     info["start"].update(coords=[float(x) for x in args.at], velocity=[float(x) for x in v])
     info["final"]["spin"] = [float(x) for x in spin_vector(traj.spin[-1])]
-    print(json.dumps(info) if args.json else format_space_summary(info))
+    print(json_text(info) if args.json else format_space_summary(info))
     return 0
 
 

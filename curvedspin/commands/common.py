@@ -1,5 +1,7 @@
 """Pieces every sub-command shares: one-line errors, argument types, safe output, progress,
-one-line warnings and the note of a defaulted spin."""
+one-line warnings and the note of a defaulted spin; the central range check of the parsed
+numbers (:func:`validate_args`), the strict JSON of every --json object (:func:`json_text`)
+and the library warnings held back on a refusal (:func:`pending_warnings`)."""
 
 from __future__ import annotations
 
@@ -25,7 +27,8 @@ from curvedspin.progress import progress  # noqa: F401 — re-exported for the s
 __all__ = ["UsageError", "OutputError", "Parser", "positive_float", "surface_param",
            "check_output", "atomic_write", "save_npz", "progress", "add_surface_arguments",
            "PLOT_FORMATS", "one_line_warnings", "take_default_spin", "note_default_spin",
-           "space_packet_vectors", "format_params", "add_field_arguments", "fields_from_args"]
+           "space_packet_vectors", "format_params", "add_field_arguments", "fields_from_args",
+           "json_text", "pending_warnings", "validate_args", "check_ranges"]
 
 PLOT_FORMATS = (".png", ".pdf", ".svg")
 MOVIE_FORMATS = (".gif", ".mp4")
@@ -208,6 +211,9 @@ def one_line_warnings(quiet: bool) -> Iterator[None]:
     message once; none when ``quiet`` (the choice of --quiet: a clean stderr for scripts;
     a Python caller of the library still gets them through :mod:`warnings`)."""
     def show(message, category, filename, lineno, file=None, line=None) -> None:
+        if _PENDING and not _ours(category, filename):
+            _PENDING[-1].add(message)    # a library's: shown only if the run succeeds
+            return
         text = " ".join(str(message).split())         # one line, whatever the message
         print(f"curvedspin: warning: {text}", file=sys.stderr, flush=True)
 
@@ -235,7 +241,252 @@ def note_default_spin(args: argparse.Namespace, defaulted: bool, spin: object) -
     """The one-line note ``curvedspin: spin s = 1 (the default; --spin to change)`` on stderr
     when the spin was defaulted (the sub-commands' defaults differ: eigs 1, evolve 0), unless
     --quiet. Called once the run has succeeded, so that a failing run keeps its one error
-    line; never on stdout, which may carry the --json object."""
+    line; never on stdout, which may carry the --json object. Under the CLI's
+    :func:`pending_warnings` the line waits until stdout has been written and flushed (a
+    full stdout is then the run's one error line)."""
     if defaulted and not getattr(args, "quiet", False):
-        print(f"curvedspin: spin s = {spin} (the default; --spin to change)", file=sys.stderr,
-              flush=True)
+        line = f"curvedspin: spin s = {spin} (the default; --spin to change)"
+        if _PENDING:        # the CLI: once stdout is written (a full stdout is one error)
+            _PENDING[-1].notes.append(line)
+        else:
+            print(line, file=sys.stderr, flush=True)
+
+
+# ---------------------------------------------------------------- strict JSON on stdout
+
+def _strict(value):
+    """``value`` with every non-finite float (NaN, ±inf, numpy's too) replaced by None and
+    numpy scalars and arrays made plain Python."""
+    import math
+
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _strict(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_strict(v) for v in value]
+    tolist = getattr(value, "tolist", None)     # numpy scalars and arrays
+    if callable(tolist) and type(value).__module__ == "numpy":
+        return _strict(tolist())
+    return value
+
+
+def json_text(obj, **kwargs) -> str:
+    """The one way every --json object is written: strict JSON, NaN and ±inf as null
+    (``allow_nan=False`` then checks that none is left)."""
+    import json
+
+    return json.dumps(_strict(obj), allow_nan=False, **kwargs)
+
+
+# ---------------------------------------------------------------- warnings on a refusal
+
+class _Pending:
+    """Library warnings held back until the run has succeeded (see pending_warnings)."""
+
+    def __init__(self) -> None:
+        self.messages: list[str] = []
+        self.notes: list[str] = []      # lines printed as they are (note_default_spin)
+
+    def add(self, message: object) -> None:
+        text = " ".join(str(message).split())
+        if text not in self.messages:
+            self.messages.append(text)
+
+    def show(self) -> None:
+        """Print the held warnings, one line each (called once the run succeeded)."""
+        for text in self.messages:
+            print(f"curvedspin: warning: {text}", file=sys.stderr, flush=True)
+        for line in self.notes:
+            print(line, file=sys.stderr, flush=True)
+        self.messages.clear()
+        self.notes.clear()
+
+
+_PENDING: list[_Pending] = []
+
+
+@contextlib.contextmanager
+def pending_warnings() -> Iterator[_Pending]:
+    """Hold back the warnings of numpy, scipy and other libraries (anything not a
+    curvedspin warning): shown one line each by ``show()`` when the run succeeds, dropped
+    when it ends in an error, so that a refusal stays one line. The CLI's ``main`` wraps
+    every run in it; :func:`one_line_warnings` defers to it for library warnings."""
+    pending = _Pending()
+    with warnings.catch_warnings():
+        warnings.showwarning = lambda message, *args, **kwargs: pending.add(message)
+        _PENDING.append(pending)
+        try:
+            yield pending
+        finally:
+            _PENDING.remove(pending)
+
+
+def _ours(category: type, filename: str) -> bool:
+    """Whether a warning is curvedspin's own (shown at once), not a library's."""
+    parts = Path(filename).parts
+    return issubclass(category, UserWarning) and not any(
+        p in ("numpy", "scipy", "sympy", "matplotlib", "meshio", "distributed", "dask")
+        for p in parts)
+
+
+# ---------------------------------------------------------------- numbers in range
+
+MAX_SPIN = 100            # |s| (surfaces, 3D spaces and the classical spin alike)
+MAX_K = 10_000            # eigenpairs
+MAX_SAMPLES = 1_000_000   # time samples (--samples, --snapshots)
+MAX_ENSEMBLE = 1_000_000  # classical ensemble members
+# the longest run, in natural time units: t_end·ħ/m for a propagated state (1e4: the
+# steps grow with it; --propagator exact, any time at one cost, 1e6), t_end/m·max(1, |s|)
+# for a classical path (1e6)
+MAX_TIME = 1e6
+MAX_TIME_STEPPED = 1e4
+SCALE_RANGE = (1e-100, 1e100)   # ħ and m, and ħ²/m
+MAX_THREADS = 1024
+# the largest size of the other numbers (the field's strength and the ordering's ξ set the
+# spectrum's scale, and the packet's wavenumber its needed resolution: beyond these no run
+# is feasible, and the solvers' own checks would meet numbers too large to print)
+MAGNITUDES = {"flux": 500, "charge": 1e6, "xi": 1e6, "wavenumber": 1e6, "wavevector": 1e6,
+              "width": 1e6, "speed": 1e6, "velocity": 1e6, "spin_vector": 1e6}
+
+
+def _spin_number(value: object) -> float | None:
+    """The spin's size as a float, for the range check: a number or fraction (``1/2``);
+    None for text that is neither (the library refuses it with its own message)."""
+    from fractions import Fraction
+
+    if isinstance(value, int | float):
+        return float(value)
+    try:
+        return float(Fraction(str(value).strip()))
+    except (ValueError, ZeroDivisionError, TypeError):
+        return None
+    except OverflowError:
+        raise UsageError(f"--spin {str(value)[:60]}: not finite") from None
+
+
+def check_ranges(*, spins: Sequence[object] = (), **counts: object) -> None:
+    """Refuse a spin beyond ±MAX_SPIN and a count (``k``, ``samples``, ``snapshots``,
+    ``ensemble``) above its bound: :func:`validate_args`'s table, also for the values a
+    sweep specification gives."""
+    for spin in spins:
+        size = None if spin is None else _spin_number(spin)
+        if size is not None and abs(size) > MAX_SPIN:
+            raise UsageError(f"--spin {spin}: at most {MAX_SPIN} in size")
+    tops = {"k": MAX_K, "samples": MAX_SAMPLES, "snapshots": MAX_SAMPLES,
+            "ensemble": MAX_ENSEMBLE, "threads": MAX_THREADS}
+    for name, value in counts.items():
+        if isinstance(value, int) and not isinstance(value, bool) and value > tops[name]:
+            raise UsageError(f"--{name} {value:,}: at most {tops[name]:,}")
+
+
+def validate_args(args: argparse.Namespace) -> None:
+    """The central range check of the parsed numbers, before any work: every sub-command's
+    flags of the same name mean the same thing, so one table serves them all. Refuses with
+    the numbers: a spin beyond ±MAX_SPIN, more than MAX_K eigenpairs, ħ or m (or ħ²/m)
+    outside 1e-100 … 1e100, a run longer than MAX_TIME natural time units (ħ/m), a dt that
+    the propagator does not use (one too small to use is check_times's), too many samples
+    or ensemble members (or their paths beyond the memory), and a non-numeric
+    CURVEDSPIN_MEMORY_LIMIT."""
+    get = vars(args).get
+    spins = get("spin")
+    check_ranges(spins=spins if isinstance(spins, list) else [spins], k=get("k"),
+                 samples=get("samples"), snapshots=get("snapshots"), ensemble=get("ensemble"),
+                 threads=get("threads"))
+    for name, top in MAGNITUDES.items():
+        values = get(name)
+        for value in (values if isinstance(values, list) else [values]):
+            if isinstance(value, int | float) and not abs(value) <= top:
+                flag = "--" + name.replace("_", "-")
+                raise UsageError(f"{flag} {value:g}: at most {top:g} in size")
+    hbar, mass = get("hbar"), get("mass")
+    lo, hi = SCALE_RANGE
+    for flag, value in (("--hbar", hbar), ("--mass", mass)):
+        if value is not None and not lo <= value <= hi:
+            raise UsageError(f"{flag} {value:g}: must be between {lo:g} and {hi:g}")
+    hbar = 1.0 if hbar is None else hbar
+    mass = 1.0 if mass is None else mass
+    if not lo <= hbar**2 / mass <= hi:
+        raise UsageError(f"ħ²/m = {hbar**2 / mass:g} (--hbar {hbar:g}, --mass {mass:g}) must "
+                         f"be between {lo:g} and {hi:g}")
+    t_end = get("t_end")
+    if t_end is not None:
+        _check_duration(args, t_end, hbar, mass)
+    _check_memory_variable()
+    _check_space_grid(args)
+    _check_constant_field(get("field"))
+    ensemble, samples = get("ensemble"), get("samples")
+    if isinstance(ensemble, int) and isinstance(samples, int) and ensemble * samples > 10**7:
+        # the classical ensemble's paths: a position (3 floats) per member and sample
+        from curvedspin.quantum.memory import check_states_fit
+
+        check_states_fit(ensemble, samples, "--ensemble x --samples (the ensemble's paths)",
+                         bytes_per_entry=24, params=("ensemble", "samples"))
+
+
+def _check_constant_field(text: object) -> None:
+    """A --field without variables is a uniform density: its size is bounded like --flux
+    (a varying field's flux is the library's to estimate)."""
+    if not isinstance(text, str):
+        return
+    from curvedspin.classical.formula import FormulaError, evaluate
+
+    try:
+        value = evaluate(text)
+    except FormulaError:
+        return                   # variables (or an error the field parser reports)
+    if abs(value) > MAGNITUDES["flux"]:
+        raise UsageError(f"--field {text[:40]}: a uniform density of {value:g}, at most "
+                         f"{MAGNITUDES['flux']:g} in size")
+
+
+def _check_space_grid(args: argparse.Namespace) -> None:
+    """A 3D space's grid holds at least resolution³ nodes per state (the other axes are in
+    proportion, no coarser): refuse, with the numbers, k such states that would not fit in
+    memory (the Bloch-reduced solves have no estimate of their own)."""
+    get = vars(args).get
+    space, resolution = get("space"), get("resolution")
+    if space is None or not isinstance(resolution, int) or resolution < 1:
+        return
+    from curvedspin.classical.spaces import SPACES
+
+    if space not in SPACES:
+        return
+    from curvedspin.quantum.memory import check_states_fit
+
+    check_states_fit(max(int(get("k") or 1), 1), resolution**3,
+                     f"--resolution {resolution} on {space} (k states of at least "
+                     "resolution³ grid nodes)", params=("resolution", "k"))
+
+
+def _check_duration(args: argparse.Namespace, t_end: float, hbar: float, mass: float
+                    ) -> None:
+    """t_end against MAX_TIME (the work of a run grows with it) and a given dt."""
+    get = vars(args).get
+    classical = get("command") == "classical"
+    spin = get("spin")
+    if classical:
+        size = abs(float(spin)) if isinstance(spin, int | float) else 0.0
+        natural, what = t_end / mass * max(1.0, size), "t-end/m·max(1, |s|)"
+    else:
+        natural, what = t_end * hbar / mass, "t-end·ħ/m"
+    top = MAX_TIME if classical or get("propagator") == "exact" else MAX_TIME_STEPPED
+    if not natural <= top:
+        raise UsageError(f"--t-end {t_end:g}: {what} = {natural:g} time units, more than "
+                         f"{top:g} (the work grows with it): a shorter run")
+    dt = get("dt")
+    if dt is None:
+        return
+    propagator = get("propagator")
+    if propagator not in (None, "cn", "auto"):
+        raise UsageError(f"--dt is the Crank–Nicolson step: --propagator {propagator} does "
+                         "not use it")
+    # its size against t-end (MAX_STEPS steps at most) is check_times's, in the library
+
+
+def _check_memory_variable() -> None:
+    """CURVEDSPIN_MEMORY_LIMIT, if set, must be a positive number of bytes."""
+    if "CURVEDSPIN_MEMORY_LIMIT" in os.environ:
+        from curvedspin.quantum.memory import memory_limit_variable
+
+        memory_limit_variable()

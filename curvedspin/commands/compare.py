@@ -30,7 +30,6 @@ frame.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from pathlib import Path
@@ -46,6 +45,7 @@ from .common import (
     check_movie_output,
     check_output,
     fields_from_args,
+    json_text,
     note_default_spin,
     one_line_warnings,
     positive_float,
@@ -194,7 +194,7 @@ def run(args: argparse.Namespace) -> int:
                     "method": method, "total_s": round(elapsed, 6)})
     note_default_spin(args, spin_defaulted, summary["spin"])
     if args.json:
-        print(json.dumps(summary))
+        print(json_text(summary))
     else:
         print(_table(summary))
     return 0
@@ -248,7 +248,7 @@ def run_space(args: argparse.Namespace) -> int:
     summary = cmp.to_dict()
     summary.update({"surface": args.space, "total_s": round(elapsed, 6)})
     note_default_spin(args, spin_defaulted, summary["spin"])
-    print(json.dumps(summary) if args.json else _table_space(summary))
+    print(json_text(summary) if args.json else _table_space(summary))
     return 0
 
 

@@ -17,7 +17,6 @@ without sympy or matplotlib (tests/unit/test_axisym_fast.py checks it).
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from .common import (
@@ -32,6 +31,7 @@ from .common import (
     check_output,
     fields_from_args,
     format_params,
+    json_text,
     note_default_spin,
     progress,
     take_default_spin,
@@ -164,7 +164,7 @@ def _report_result(args: argparse.Namespace, res, spin_defaulted: bool, plot) ->
     if args.plot is not None:
         atomic_write(args.plot, lambda tmp: plot(res, tmp))
     note_default_spin(args, spin_defaulted, res.spin)
-    print(json.dumps(summary(res)) if args.json else format_table(res))
+    print(json_text(summary(res)) if args.json else format_table(res))
     return 0
 
 

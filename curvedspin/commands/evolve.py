@@ -28,7 +28,6 @@ frame at the centre; spectral on S³ and the Berger spheres, the 3D grid elsewhe
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 
@@ -46,6 +45,7 @@ from .common import (
     check_movie_output,
     check_output,
     fields_from_args,
+    json_text,
     note_default_spin,
     one_line_warnings,
     real_number,
@@ -204,7 +204,7 @@ def run(args: argparse.Namespace) -> int:
     note_default_spin(args, spin_defaulted, result.spin)
     summary = result.to_dict()
     if args.json:
-        print(json.dumps(summary))
+        print(json_text(summary))
     else:
         print(_table(summary))
     return 0
@@ -251,7 +251,7 @@ def run_space(args: argparse.Namespace) -> int:
         atomic_write(args.plot, lambda tmp: _plot_space(result, tmp))
     note_default_spin(args, spin_defaulted, result.spin)
     summary = result.to_dict()
-    print(json.dumps(summary) if args.json else _table_space(summary))
+    print(json_text(summary) if args.json else _table_space(summary))
     return 0
 
 

@@ -11,11 +11,17 @@ raw_relative_error``.
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 
-from .common import UsageError, atomic_write, note_default_spin, progress, save_npz
+from .common import (
+    UsageError,
+    atomic_write,
+    json_text,
+    note_default_spin,
+    progress,
+    save_npz,
+)
 
 
 def run_extrapolation(args: argparse.Namespace, spin_defaulted: bool = False) -> int:
@@ -71,7 +77,7 @@ def run_extrapolation(args: argparse.Namespace, spin_defaulted: bool = False) ->
         atomic_write(args.plot, lambda tmp: plot_spectrum(top, tmp))
     note_default_spin(args, spin_defaulted, top.spin)
     if args.json:
-        print(json.dumps({**top.to_dict(), "extrapolation": res.summary()}))
+        print(json_text({**top.to_dict(), "extrapolation": res.summary()}))
     else:
         print(format_extrapolation(res))
     return 0

@@ -22,11 +22,14 @@ is already in the CSV are not recomputed — failed ones included, unless ``--re
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import itertools
 import json
+import signal
+import threading
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -38,6 +41,8 @@ from .common import (
     UsageError,
     atomic_write,
     check_output,
+    check_ranges,
+    json_text,
     note_default_spin,
     progress,
     surface_param,
@@ -49,6 +54,8 @@ __all__ = ["COLUMNS", "Job", "expand_grid", "load_spec", "run_job", "run_sweep",
 COLUMNS = ("key", "surface", "params", "spin", "method", "resolution", "k", "dof", "level",
            "energy", "exact", "rel_error", "assemble_s", "solve_s", "status", "error")
 METHOD_CHOICES = ("grid", "mesh", "axisym")
+MAX_JOBS = 100_000
+MAX_WORKERS = 256
 
 
 @dataclass(frozen=True)
@@ -88,13 +95,25 @@ def expand_grid(surfaces: Sequence[str], params: Sequence[Mapping[str, object]],
     return jobs
 
 
+_MAX_SPEC_BYTES = 1 << 20
+
+
 def load_spec(path: Path) -> dict:
     """A JSON or TOML spec: keys ``surface, params, spin, method, resolution, k`` (scalars or
     lists; ``params`` a table or a list of tables)."""
     try:
-        text = path.read_text()
+        size = path.stat().st_size
+        if size > _MAX_SPEC_BYTES:
+            raise UsageError(f"--spec {path}: {size:,} bytes, more than a specification "
+                             f"needs (at most {_MAX_SPEC_BYTES:,})")
+        text = path.read_bytes().decode("utf-8")
     except OSError as exc:
         raise UsageError(f"--spec {path}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise UsageError(f"--spec {path}: not UTF-8 text (byte {exc.start}: a binary "
+                         "file?)") from None
+    if "\x00" in text:
+        raise UsageError(f"--spec {path}: contains NUL characters (a binary file?)")
     try:
         if path.suffix.lower() == ".toml":
             import tomllib
@@ -102,7 +121,7 @@ def load_spec(path: Path) -> dict:
             spec = tomllib.loads(text)
         else:
             spec = json.loads(text)
-    except ValueError as exc:
+    except (ValueError, RecursionError) as exc:
         raise UsageError(f"--spec {path}: not valid {path.suffix[1:].upper() or 'JSON'}: "
                          f"{str(exc).splitlines()[0]}") from None
     if not isinstance(spec, dict):
@@ -216,11 +235,16 @@ def run_sweep(jobs: Sequence[Job], out: Path, *, client=None, scheduler: str | N
         by_key.pop(j.key, None)   # a failed job being retried: drop its old rows
     failed = 0
     if todo:
+        import logging
+
         own = client is None
         if own:
             client, cluster = _connect(scheduler, workers)
         try:
             from distributed import as_completed
+
+            # the cluster's shutdown after a Ctrl-C is not the user's news
+            logging.getLogger("distributed").setLevel(logging.CRITICAL)
 
             futures = {client.submit(run_job, j, hbar, mass, pure=False): j for j in todo}
             with progress(len(todo), quiet, "sweep") as bar:
@@ -260,9 +284,28 @@ def _connect(scheduler: str | None, workers: int):
 
     # the nanny's shutdown chatter ("still alive after 4 seconds, killing") is not news
     logging.getLogger("distributed").setLevel(logging.ERROR)
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+    # the nannies and workers start with Ctrl-C ignored (inherited): the interrupt is the
+    # command's to handle, and the cluster is closed by it; workers that also took it would
+    # each print a traceback
+    with _interrupts_ignored():
+        # CRITICAL: a worker's heartbeat failing as the cluster closes (after a Ctrl-C) is
+        # logged as an ERROR with a traceback; a job's failure is its row, not a log line
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.CRITICAL)
     return Client(cluster), cluster
+
+
+@contextlib.contextmanager
+def _interrupts_ignored() -> Iterator[None]:
+    """SIGINT ignored inside (main thread only; child processes started here inherit it)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def plot_convergence(rows: Sequence[Mapping], path: Path) -> None:
@@ -363,6 +406,9 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--workers must be at least 1, got {args.workers}")
     for s in spins:
         parse_spin(s)
+    check_ranges(spins=spins, k=k)
+    if args.workers > MAX_WORKERS:
+        raise UsageError(f"--workers {args.workers}: at most {MAX_WORKERS}")
     for surf in surfaces:   # global mistakes fail the command; per-job ones become rows
         for p in params:
             resolve_params(surf, p)
@@ -370,6 +416,9 @@ def run(args: argparse.Namespace) -> int:
         jobs = expand_grid(surfaces, params, spins, methods, resolutions, k)
     except (TypeError, ValueError) as exc:
         raise UsageError(f"bad sweep axis: {exc}") from None
+    if len(jobs) > MAX_JOBS:
+        raise UsageError(f"the sweep has {len(jobs):,} jobs, more than {MAX_JOBS:,}: fewer "
+                         "values on its axes")
     stats = run_sweep(jobs, args.out, scheduler=args.scheduler, workers=args.workers,
                       retry_failed=args.retry_failed, quiet=args.quiet)
     if args.plot is not None:
@@ -379,7 +428,7 @@ def run(args: argparse.Namespace) -> int:
     summary = {"jobs": stats.jobs, "computed": stats.computed, "reused": stats.reused,
                "failed": stats.failed, "out": str(args.out)}
     if args.json:
-        print(json.dumps(summary))
+        print(json_text(summary))
     else:
         print(f"sweep: {stats.jobs} jobs, {stats.computed} computed, {stats.reused} reused "
               f"from {args.out}, {stats.failed} failed")

@@ -12,11 +12,25 @@ planar convex polygons files usually hold). Exact duplicate vertices are merged 
 vertices that no face uses are dropped, keeping the file's order; everything else is checked
 by :meth:`TriangleMesh.validate`, which names the first problem. Vertex and face numbers in
 messages count from 0 in file order.
+
+Hostile files: every reader runs inside :func:`_guarded`, which turns any failure of the
+reader — an exception, a library's ``sys.exit`` (meshio's on an unreadable file), its
+console lines, a run past a time limit proportional to the file's size — into one
+:class:`MeshError` line. Before meshio sees a PLY, OFF or STL file its header is checked
+against the file's size (:func:`_check_header`): a header cut short, or one announcing more
+vertices or faces than the file's bytes could hold, is refused at once (meshio would loop
+forever on a 4-byte ``ply`` file or try to allocate the announced arrays).
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
+import re
+import signal
+import threading
 import warnings
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -112,14 +126,135 @@ def _read_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return np.array(verts, dtype=float).reshape(-1, 3), np.array(faces, dtype=np.int64)
 
 
+_HEADER_BYTES = 1 << 16           # a PLY or OFF header longer than this is refused
+_SECONDS_BASE, _BYTES_PER_SECOND = 5.0, 5e6   # the readers' time limit: 5 s + 0.2 s/MB
+_PLY_SIZES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2,
+              "int16": 2, "uint16": 2, "int": 4, "uint": 4, "int32": 4, "uint32": 4,
+              "float": 4, "float32": 4, "double": 8, "float64": 8}
+
+
+class _ReaderTimeout(Exception):
+    """Raised by the alarm of :func:`_time_limit`."""
+
+
+@contextlib.contextmanager
+def _time_limit(seconds: float) -> Iterator[None]:
+    """Raise :class:`_ReaderTimeout` in the block after ``seconds`` (SIGALRM; only in the
+    main thread, where signals are delivered, and only if no other alarm is set)."""
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getitimer(signal.ITIMER_REAL)[0] > 0):
+        yield
+        return
+
+    def expire(signum, frame):
+        raise _ReaderTimeout
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def _guarded(path: Path, read: Callable[[Path], tuple[np.ndarray, np.ndarray]]
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """``read(path)`` with every way a reader can fail turned into one MeshError line:
+    exceptions, SystemExit, RecursionError, lines it prints (captured), a run past
+    5 s + 0.2 s per MB of file."""
+    seconds = _SECONDS_BASE + path.stat().st_size / _BYTES_PER_SECOND
+    captured = io.StringIO()
+    try:
+        with (contextlib.redirect_stdout(captured), contextlib.redirect_stderr(captured),
+              warnings.catch_warnings(), _time_limit(seconds)):
+            warnings.simplefilter("ignore")
+            return read(path)
+    except MeshError:
+        raise
+    except _ReaderTimeout:
+        raise MeshError(f"cannot read {path.name}: not parsed within {seconds:.0f} s "
+                        "(a malformed file?)") from None
+    except MemoryError:
+        raise MeshError(f"cannot read {path.name}: it asks for more memory than there is "
+                        "(a malformed header?)") from None
+    except (Exception, SystemExit) as exc:  # meshio raises many kinds, and exits
+        # the reason: the exception's text, else the first line the reader printed
+        # (meshio prints its ReadError, then exits with status 1)
+        said = "" if isinstance(exc, SystemExit) else str(exc)
+        lines = [ln for ln in [*said.splitlines(), *captured.getvalue().splitlines()]
+                 if ln.strip()]
+        msg = " ".join(lines[0].split()) if lines else type(exc).__name__
+        raise MeshError(f"cannot read {path.name}: {msg}") from None
+
+
+def _check_header(path: Path, size: int) -> None:
+    """Refuse a PLY, OFF or STL file whose header is missing, cut short, or announces more
+    elements than ``size`` bytes could hold (before a reader loops or allocates)."""
+    suffix = path.suffix.lower()
+    with open(path, "rb") as fh:
+        head = fh.read(_HEADER_BYTES)
+
+    def refuse(why: str) -> None:
+        raise MeshError(f"cannot read {path.name}: {why}")
+
+    def too_many(count: int, what: str, least: int) -> None:
+        refuse(f"the header announces {count:,} {what}, more than its {size:,} bytes could "
+               f"hold (at least {least} bytes each)")
+
+    if suffix == ".ply":
+        end = head.find(b"end_header")
+        if not head.startswith(b"ply") or end < 0:
+            refuse("not a PLY file or its header is cut short (no 'ply' ... 'end_header' "
+                   f"in the first {_HEADER_BYTES:,} bytes)")
+        text = head[:end].decode("ascii", errors="replace")
+        fmt = re.search(r"^format\s+(\S+)", text, re.M)
+        if fmt is None:
+            refuse("the PLY header has no format line")
+        ascii_ = fmt.group(1) == "ascii"
+        body = size - end
+        total, element = 0, None
+        for line in text.splitlines():
+            words = line.split()
+            if words[:1] == ["element"]:
+                if len(words) != 3 or not words[2].isdigit():
+                    refuse(f"bad PLY element line {line.strip()!r}")
+                element = [words[1], int(words[2]), 0]
+            elif words[:1] == ["property"] and element is not None:
+                # a list property holds at least its count; a scalar its size
+                kind = words[2] if words[1:2] == ["list"] and len(words) > 2 else words[1:2]
+                least = 2 if ascii_ else _PLY_SIZES.get("".join(kind), 1)
+                total += element[1] * least
+                element[2] += least
+                if total > body:
+                    too_many(element[1], f"{element[0]} elements", element[2])
+        return
+    if suffix == ".off":
+        text = head.decode("ascii", errors="replace")
+        words = re.sub(r"#[^\n]*", " ", text).split()
+        if not words or not words[0].endswith("OFF"):
+            refuse("not an OFF file (it must start with OFF)")
+        counts = words[1:4]
+        if len(counts) < 3 or not all(w.isdigit() for w in counts):
+            refuse("the OFF header is cut short or malformed (OFF, then the counts of "
+                   "vertices, faces and edges)")
+        nv, nf = int(counts[0]), int(counts[1])
+        if 6 * nv + 8 * nf > size:
+            if 6 * nv > size:
+                too_many(nv, "vertices", 6)
+            too_many(nf, "faces", 8)
+        return
+    if suffix == ".stl" and size >= 84 and not head.lstrip().startswith(b"solid"):
+        count = int.from_bytes(head[80:84], "little")
+        if 84 + 50 * count > size:
+            too_many(count, "triangles", 50)
+
+
 def _read_meshio(path: Path) -> tuple[np.ndarray, np.ndarray]:
     import meshio
 
-    try:
-        m = meshio.read(str(path))
-    except Exception as exc:  # meshio raises many kinds; all mean "unreadable file"
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise MeshError(f"cannot read {path.name}: {msg}") from None
+    _check_header(path, path.stat().st_size)
+    m = meshio.read(str(path))
     tris = []
     for block in m.cells:
         data = np.asarray(block.data)
@@ -145,7 +280,9 @@ def read_mesh(path: str | Path) -> TriangleMesh:
         raise MeshError(f"{path.name}: unsupported mesh format (use {', '.join(MESH_FORMATS)})")
     if not path.is_file():
         raise MeshError(f"mesh file {path} does not exist")
-    V, F = _read_obj(path) if suffix == ".obj" else _read_meshio(path)
+    V, F = _guarded(path, _read_obj if suffix == ".obj" else _read_meshio)
+    if V.ndim != 2 or V.shape[1] != 3 or not np.isfinite(V).all():
+        raise MeshError(f"{path.name}: the vertex coordinates are not finite 3D points")
     if len(F) == 0:
         raise MeshError(f"{path.name} has no faces")
     if F.min() < 0 or F.max() >= len(V):

@@ -98,4 +98,4 @@ def test_fields_are_refused_on_a_3d_space(capsys, tmp_path):
     code, out, err = _run(capsys, "--space", "s3", "--at", "1", "1", "1", "--velocity", "1",
                           "0", "0", "--t-end", "1", "--flux", "1", "--potential", "x")
     assert code == 2 and out == "" and err.count("\n") == 1
-    assert "--flux, --potential: external fields are for surfaces" in err
+    assert "--flux: a magnetic field is a surface's" in err
