@@ -120,7 +120,7 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
                   propagator: str = "cn", spin_structure: str | None = None,
                   hbar: float = 1.0, mass: float = 1.0, quiet: bool = True,
                   progress: ProgressCallback | None = None,
-                  fields=None) -> EvolutionResult:
+                  fields=None, mesh_operator: str = "intrinsic") -> EvolutionResult:
     """Evolve a Gaussian packet |ψ|² ∝ exp(−d²/(2Δ²)) with kinetic momentum ħk.
 
     Parameters
@@ -147,6 +147,8 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
         :class:`~curvedspin.quantum.fields.Fields` (or a mapping): a charge in a magnetic
         field, a potential, the ordering terms. The packet is built in the radial gauge of
         the charge's connection, so its kinetic momentum is ħk in any field.
+    mesh_operator
+        A mesh file's operator: ``intrinsic`` (intrinsic Delaunay, default) or ``given``.
     """
     import numpy as np
 
@@ -186,7 +188,8 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
     out = run(manifold, mesh, s, tuple(at), heading, wavenumber, width, times, snaps,
               method=method, resolution=resolution, propagator=propagator, dt=dt,
               spin_structure=spin_structure, hbar=hbar, mass=mass, quiet=quiet, name=name,
-              progress=progress, fields=fields)
+              progress=progress, fields=fields,
+              **({"mesh_operator": mesh_operator} if mesh is not None else {}))
     out["timings"]["total_s"] = time.perf_counter() - t0
     return EvolutionResult(surface=name, params=values, spin=s, method=out["method"],
                            propagator=propagator, resolution=out["resolution"],
@@ -197,7 +200,7 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
 
 def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, snaps, *,
                 method, resolution, propagator, dt, spin_structure, hbar, mass, quiet,
-                name, progress=None, fields=None) -> dict:
+                name, progress=None, fields=None, mesh_operator="intrinsic") -> dict:
     import numpy as np
 
     from .bundle import assemble
@@ -228,7 +231,8 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
             raise InputError("spin_structure applies to catalogue surfaces; a mesh file "
                              "gets the spin structure of its dual spanning tree")
         meth = "mesh"
-        bundle = mesh_bundle(read_mesh(mesh), **field_args)
+        bundle = mesh_bundle(read_mesh(mesh), **field_args,
+                             intrinsic=mesh_operator == "intrinsic")
     else:
         meth = "grid" if method == "auto" else method
         try:

@@ -39,7 +39,10 @@ if TYPE_CHECKING:
 # sympy. Everything above is numpy/scipy only (curvedspin.classical.surfaces imports sympy only
 # when a symbolic Manifold is built); bundle, grid and mesh modules are imported where used.
 
-__all__ = ["SpectrumResult", "solve_spectrum", "resolve_method", "GROUP_RTOL"]
+__all__ = ["SpectrumResult", "solve_spectrum", "resolve_method", "GROUP_RTOL",
+           "MESH_OPERATORS"]
+
+MESH_OPERATORS = ("intrinsic", "given")
 
 # multiplet tolerance per method: above the O(h²) splitting a grid or mesh leaves in a
 # degenerate level at the default resolutions (≲ 1e-3), at rounding level for axisym (whose
@@ -108,7 +111,8 @@ class SpectrumResult:
         its keys are a contract for scripts: ``surface, params, spin, method, resolution,
         dof, eigenvalues, exact, multiplets [{energy, multiplicity}], timings,
         spin_structure, dimension`` (2 or 3), plus ``euler_characteristic,
-        total_holonomy`` (mesh), ``m`` (axisym), or ``space``, ``shape`` and
+        total_holonomy`` and ``mesh_report`` (mesh files), ``m`` (axisym), or ``space``,
+        ``shape`` and
         ``reduced_axes`` (a 3D space; ``surface`` holds its name too); on surfaces also
         ``charge, flux, field, potential, ordering, xi`` (:class:`~.fields.Fields`)."""
         info = self.info
@@ -127,6 +131,7 @@ class SpectrumResult:
                if key in info},
             **({"m": [float(x) for x in info["m"]]} if "m" in info else {}),
             **info.get("fields", {}),
+            **({"mesh_report": info["mesh_report"]} if "mesh_report" in info else {}),
             **{key: list(info[key]) for key in ("shape", "reduced_axes") if key in info
                and info.get("dimension", 2) == 3},
         }
@@ -191,7 +196,8 @@ def solve_spectrum(surface: str | Manifold | RevolutionProfile = "sphere", *,
                    mesh: str | Path | None = None,
                    group_rtol: float | None = None, solver: str = "auto",
                    memory_report=None, threads: int | None = None,
-                   fields: Fields | Mapping | None = None) -> SpectrumResult:
+                   fields: Fields | Mapping | None = None,
+                   mesh_operator: str = "intrinsic") -> SpectrumResult:
     """The k lowest levels of Ĥ = (ħ²/2m) D*D (+ fields and ordering terms) for spin s.
 
     ``surface`` is a catalogue name (parameters in ``params``), a Manifold, or a numeric
@@ -210,9 +216,15 @@ def solve_spectrum(surface: str | Manifold | RevolutionProfile = "sphere", *,
     magnetic flux or field, a potential, and the ordering terms (ξR, da Costa); D becomes
     d − i(sω + qA/ħ). ``exact`` is filled where a reference exists: Haldane's sphere (uniform
     flux), ξR on the sphere (the squared Dirac spectrum at s = ½, ξ = ¼), Landau levels on a
-    flat torus.
+    flat torus. ``mesh_operator`` (mesh files): ``intrinsic`` (default: the cotan operator of
+    the intrinsic Delaunay triangulation of the same vertices, non-negative weights) or
+    ``given`` (the mesh's own triangles); ``info["mesh_report"]`` describes the mesh, and a
+    suspect one (folded triangles, …) is named in a warning.
     """
     s = parse_spin(spin)
+    if mesh_operator not in MESH_OPERATORS:
+        raise InputError(f"unknown mesh operator {mesh_operator!r} (known: "
+                         f"{', '.join(MESH_OPERATORS)})", params=("mesh_operator",))
     fields = make_fields(fields)
     k = _check_positive_int("k", k)
     if resolution is not None:
@@ -240,7 +252,8 @@ def solve_spectrum(surface: str | Manifold | RevolutionProfile = "sphere", *,
                             fields)
     else:
         res = _solve_bundle(manifold, mesh, meth, s, k, resolution, hbar, mass,
-                            spin_structure, t0, solver, memory_report, threads, fields)
+                            spin_structure, t0, solver, memory_report, threads, fields,
+                            mesh_operator)
     res.surface, res.params = name, values
     rtol = GROUP_RTOL[meth] if group_rtol is None else group_rtol
     res.multiplets = group_multiplets(res.eigenvalues, rtol)
@@ -301,7 +314,8 @@ def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: st
                   s: Fraction, k: int, resolution: int | None, hbar: float, mass: float,
                   spin_structure: str | None, t0: float, solver: str = "auto",
                   memory_report=None, threads: int | None = None,
-                  fields: Fields | None = None) -> SpectrumResult:
+                  fields: Fields | None = None,
+                  mesh_operator: str = "intrinsic") -> SpectrumResult:
     from .bundle import assemble
     from .discretisations.mesh import mesh_bundle, total_holonomy
 
@@ -322,8 +336,17 @@ def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: st
         timings["read_s"] = time.perf_counter() - tr
         check_fits(None, "mesh", None, k, dof=surface_mesh.n_vertices, spin=s,
                    report=memory_report)
-        bundle = mesh_bundle(surface_mesh, **_field_args(fields, hbar, mass))
+        bundle = mesh_bundle(surface_mesh, **_field_args(fields, hbar, mass),
+                             intrinsic=mesh_operator == "intrinsic")
         res = None
+        report = bundle.info.get("mesh_report")
+        if report is not None:
+            info["mesh_report"] = report.to_dict()
+            line = report.warning()
+            if line:
+                import warnings
+
+                warnings.warn(line, UserWarning, stacklevel=3)
     else:
         res = default_resolution(manifold, method) if resolution is None else resolution
         check_fits(manifold, method, res, k, spin=s, report=memory_report)

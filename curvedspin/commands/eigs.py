@@ -33,6 +33,7 @@ from .common import (
     format_params,
     json_text,
     note_default_spin,
+    one_line_warnings,
     progress,
     take_default_spin,
 )
@@ -79,6 +80,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--extrapolate", type=int, nargs="?", const=3, default=None,
                    metavar="RUNGS", help="Richardson-extrapolate the multiplets over RUNGS "
                    "resolutions ending at --resolution, each halving h (default 3)")
+    p.add_argument("--mesh-operator", default="intrinsic", choices=("intrinsic", "given"),
+                   help="--mesh: intrinsic (the intrinsic Delaunay triangulation of the same "
+                   "vertices: non-negative cotan weights, default) or given (the file's own "
+                   "triangles)")
     add_field_arguments(p)
     p.set_defaults(func=run)
 
@@ -113,13 +118,14 @@ def run(args: argparse.Namespace) -> int:
         from .extrapolate import run_extrapolation
 
         return run_extrapolation(args, spin_defaulted)
-    with progress(1, args.quiet, f"{label}: eigenpairs") as bar:
+    with one_line_warnings(args.quiet), progress(1, args.quiet, f"{label}: eigenpairs") as bar:
         res = solve_spectrum(args.surface, params=dict(args.param), spin=args.spin,
                              method=args.method, resolution=args.resolution, k=args.k,
                              hbar=args.hbar, mass=args.mass,
                              spin_structure=args.spin_structure, mesh=args.mesh,
                              solver=args.solver, threads=args.threads,
-                             memory_report=None if args.quiet else _report, fields=fields)
+                             memory_report=None if args.quiet else _report, fields=fields,
+                             mesh_operator=args.mesh_operator)
         bar.update()
     from curvedspin.plotting import plot_spectrum
 

@@ -113,6 +113,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", type=Path, help="density on the surface with the centroid path")
     p.add_argument("--movie", type=Path, help="animate |ψ|² (.gif, or .mp4 with ffmpeg)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--mesh-operator", default="intrinsic", choices=("intrinsic", "given"),
+                   help="--mesh: intrinsic (intrinsic Delaunay, default) or given")
     add_field_arguments(p)
     p.set_defaults(func=run)
 
@@ -193,7 +195,8 @@ def run(args: argparse.Namespace) -> int:
                                snapshots=args.snapshots, method=args.method,
                                resolution=args.resolution, propagator=args.propagator,
                                spin_structure=args.spin_structure, hbar=args.hbar,
-                               mass=args.mass, progress=report, fields=fields)
+                               mass=args.mass, progress=report, fields=fields,
+                               mesh_operator=args.mesh_operator)
     data = result.arrays()
     if args.out is not None:
         result.save(args.out)
