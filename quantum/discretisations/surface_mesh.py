@@ -201,18 +201,22 @@ def surface_mesh_bundle(manifold: Manifold, resolution: int,
 
     ``intrinsic``: on the intrinsic Delaunay triangulation of the mesh (:mod:`.intrinsic`),
     the spin structure chosen on the mesh as given and carried through the flips. None (the
-    default) is True for the icosphere meshes (sphere, spheroid) and False for the structured
-    (u¹, u²) grids: those are smooth, regular and all but Delaunay (the curved height field's
-    most negative weight is −0.009 at resolution 24, the others ≥ −1e-15), and flipping their
-    few non-Delaunay diagonals makes the diagonal pattern irregular, which keeps the order
-    h² but not its clean constant (the height field's 8th level at resolution 24: error
-    0.0068 against 0.0050 as given) that tests/physics/test_surface_consistency.py checks.
+    default) is False: the catalogue's meshes are smooth, regular and all but Delaunay (the
+    icosphere exactly: 0 flips; the curved height field's most negative weight is −0.009 at
+    resolution 24, the others ≥ −1e-15), and flipping their few non-Delaunay edges makes
+    the pattern irregular from one resolution to the next, which keeps the order h² but not
+    the smooth error expansion that convergence studies and Richardson extrapolation rest on
+    (measured: the height field's 8th level at resolution 24, error 0.0068 against 0.0050
+    as given; the mapped spheroid's da Costa levels at icosphere levels 4 → 5 fall outside
+    1.5× their Richardson estimate, and its extrapolated levels miss axisym by 5e-5 instead
+    of < 1e-5). Mesh files, which are not so regular, get the intrinsic default
+    (:func:`~.mesh.mesh_bundle`).
     """
     from .fields_bundle import mesh_fields
 
     mesh = mesh_surface(manifold, resolution)
     if intrinsic is None:
-        intrinsic = mesh.shape is None and manifold.name in ("sphere", "spheroid")
+        intrinsic = False
     bundle = _with_spin_structure(manifold, mesh, spin_structure)
     bundle, geometry = delaunay_bundle(mesh, bundle, intrinsic)
     return mesh_fields(bundle, geometry, fields, hbar=hbar, mass=mass, manifold=manifold)
