@@ -231,10 +231,16 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
             raise InputError("spin_structure applies to catalogue surfaces; a mesh file "
                              "gets the spin structure of its dual spanning tree")
         meth = "mesh"
-        bundle = mesh_bundle(read_mesh(mesh), **field_args,
+        surface_mesh = read_mesh(mesh)
+        _check_evolution_memory(None, "mesh", None, spin, propagator, len(snaps),
+                                surface_mesh.n_vertices)
+        bundle = mesh_bundle(surface_mesh, **field_args,
                              intrinsic=mesh_operator == "intrinsic")
     else:
         meth = "grid" if method == "auto" else method
+        icos = meth == "mesh" and manifold.name in ("sphere", "spheroid")
+        _check_evolution_memory(manifold, meth, resolution or (5 if icos else 64), spin,
+                                propagator, len(snaps))
         try:
             bundle = build(meth)
         except GridError:
@@ -282,6 +288,31 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
             "resolution": bundle.info.get("resolution"), "dt": dt,
             "timings": {"setup_s": setup, "evolve_s": time.perf_counter() - t1},
             "title": f"{name}, s = {spin}, {meth}, {prop.name}"}
+
+
+def _check_evolution_memory(manifold, method: str, resolution: int | None, spin,
+                            propagator: str, snapshots: int, dof: int | None = None) -> None:
+    """Refuse, with the numbers and before any work, an evolution that would not fit: the
+    factorisation of Crank–Nicolson and Krylov (the eigen-solver's estimate with a few
+    vectors, :func:`~.memory.check_fits`) and the recorded density snapshots with the
+    propagators' work vectors (:func:`~.memory.check_states_fit`)."""
+    from curvedspin.classical.errors import MemoryLimitError
+
+    from .discretisations import estimate_dof
+    from .memory import check_fits, check_states_fit
+
+    if propagator in ("cn", "krylov"):
+        try:
+            dof = check_fits(manifold, method, resolution, 4, dof=dof, spin=spin) or dof
+        except MemoryLimitError as exc:      # the eigen-solver's advice names k: not here
+            text = str(exc).replace("lower resolution or k, or use", "lower resolution or use")
+            raise MemoryLimitError(f"the packet's propagation ({propagator}): {text}",
+                                   params=("resolution",)) from None
+    elif dof is None and resolution is not None:
+        dof = estimate_dof(manifold, method, resolution)
+    if dof:
+        check_states_fit(int(snapshots) + 8, int(dof), "evolve: the density snapshots and "
+                         "the propagator's work vectors", params=("snapshots", "resolution"))
 
 
 def spectrum_floor(bundle) -> float:

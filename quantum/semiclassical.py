@@ -255,10 +255,12 @@ def _quantum_bundle(manifold, spin, at, heading, wavenumber, width, times, *, me
     from .discretisations import discretise
     from .evolution import Chebyshev, CrankNicolson
     from .observables import centroid, spread
+    from .packet_evolution import _check_evolution_memory
     from .packets import gaussian_packet
 
     icos = method == "mesh" and manifold.name in ("sphere", "spheroid")
     res = resolution or (5 if icos else 64)
+    _check_evolution_memory(manifold, method, res, spin, propagator, len(snap_idx))
     from .packet_evolution import spectrum_floor
 
     extra = ({} if fields is None or fields.trivial

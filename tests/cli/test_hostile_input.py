@@ -311,3 +311,26 @@ def test_library_warnings_of_a_successful_run_are_one_line_each(capsys, monkeypa
     monkeypatch.setattr(eigs, "run", run)
     assert main(["--quiet"]) == 0
     assert capsys.readouterr().err.splitlines() == ["curvedspin: warning: first second line"]
+
+
+@pytest.mark.parametrize("argv", [
+    ["evolve", "--at", "1", "0.5", "--width", "0.2", "--t-end", "0.01", "--samples", "3",
+     "--resolution", "2048"],
+    ["evolve", "--at", "1", "0.5", "--width", "0.2", "--t-end", "0.01", "--samples", "3",
+     "--method", "mesh", "--resolution", "12"],
+    ["compare", "--at", "1", "0.5", "--width", "0.2", "--wavenumber", "5", "--t-end", "0.01",
+     "--samples", "5", "--method", "grid", "--propagator", "cn", "--resolution", "2048"],
+])
+def test_evolution_memory_is_estimated_before_the_work(capsys, tmp_path, argv):
+    """evolve and compare refuse, with the numbers, a factorisation or a set of recorded
+    states that would not fit, before building anything (the eigen-solver's estimate)."""
+    import time as _time
+
+    from curvedspin.cli import main as _main
+
+    out_file = tmp_path / "run.npz"
+    t0 = _time.perf_counter()
+    code = _main([*argv, "--out", str(out_file), "--quiet"])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and err.count("\n") == 1 and "GiB" in err, err
+    assert _time.perf_counter() - t0 < 10 and not out_file.exists()
