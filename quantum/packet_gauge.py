@@ -92,6 +92,10 @@ def tree_gauge(n: int, edges: np.ndarray, phases: np.ndarray, psi: np.ndarray,
     i, j = np.asarray(edges).T
     on = np.abs(psi) > 0
     keep = np.flatnonzero(on[i] & on[j])
+    # one edge per vertex pair: an intrinsic triangulation may join two vertices twice, and
+    # a sparse matrix would sum the two entries into a wrong edge index
+    keep = keep[np.unique(np.minimum(i[keep], j[keep]) * n + np.maximum(i[keep], j[keep]),
+                          return_index=True)[1]]
     # edge index + 1 in both directions (0 is "no edge" in a sparse matrix)
     E = sps.coo_matrix((np.r_[keep + 1, -(keep + 1)].astype(float),
                         (np.r_[i[keep], j[keep]], np.r_[j[keep], i[keep]])),

@@ -298,7 +298,11 @@ def _follow_spin_structure(bundle: DiscreteBundle, spin: Fraction | float,
     i, j = bundle.edges.T
     U = bundle.transports(spin)
     on = np.abs(psi) > 0
-    keep = on[i] & on[j]
+    keep = np.flatnonzero(on[i] & on[j])
+    # one edge per vertex pair (an intrinsic triangulation may join two vertices twice: a
+    # sparse matrix would sum their transports)
+    keep = keep[np.unique(np.minimum(i[keep], j[keep]) * n + np.maximum(i[keep], j[keep]),
+                          return_index=True)[1]]
     T = sps.coo_matrix((np.concatenate([U[keep], np.conj(U[keep])]),
                         (np.concatenate([i[keep], j[keep]]), np.concatenate([j[keep], i[keep]]))),
                        shape=(n, n)).tocsr()

@@ -113,3 +113,20 @@ def test_constant_negative_potential_changes_only_the_phase(propagator):
     np.testing.assert_allclose(b.data["centroid_xyz"], a.data["centroid_xyz"], atol=1e-9)
     np.testing.assert_allclose(b.data["energy"], a.data["energy"] - 7.0, atol=1e-9)
     assert b.to_dict()["potential"] == "-7"
+
+
+def test_tree_gauge_takes_one_edge_per_vertex_pair():
+    """A doubled edge (an intrinsic triangulation can join two vertices twice) must not be
+    summed into a wrong edge: the gauge is that of the first edge of each pair."""
+    from curvedspin.quantum.packet_gauge import tree_gauge
+
+    edges = np.array([[1, 0], [2, 1], [2, 1], [3, 2]])
+    phases = np.array([0.1, 0.2, 2.9, 0.4])
+    psi = np.ones(4, complex)
+    xi = np.zeros((4, 2))
+    b = np.zeros(4)
+    once = tree_gauge(4, edges[[0, 1, 3]], phases[[0, 1, 3]], psi, xi, b, 0)
+    twice = tree_gauge(4, edges, phases, psi, xi, b, 0)
+    np.testing.assert_allclose(twice, once, atol=1e-15)
+    # no flux (b = 0): covariantly constant along the tree, ψ_i = U_ij ψ_j = e^{iφ_ij} ψ_j
+    np.testing.assert_allclose(np.angle(once), [0.0, 0.1, 0.3, 0.7], atol=1e-15)
