@@ -117,22 +117,15 @@ class AxisymExact:
     def _to_gauge(self, psi0, T, P, centre, fields, hbar) -> np.ndarray:
         """A packet given in the radial gauge of the charge's connection, in the
         axisymmetric gauge of the blocks (:func:`~.packet_gauge.to_axisym_gauge`)."""
-        from .fields import evaluate_formula, make_fields
-        from .packet_gauge import to_axisym_gauge
+        from .fields import make_fields
+        from .packet_gauge import charge_field, to_axisym_gauge
         from .packets import chart_centre, normal_coordinates
 
-        fields = make_fields(fields)
-        if fields.flux is not None:
-            area = float(np.sum(self.weights))
-            b = np.full(T.shape, 2 * math.pi * fields.flux / area)
-        else:
-            X = self.xyz
-            names = [str(c) for c in self.manifold.coords]
-            b = fields.charge / hbar * evaluate_formula(
-                fields.field, {"x": X[..., 0], "y": X[..., 1], "z": X[..., 2],
-                               names[0]: T, names[1]: P}, "field")
-        c = chart_centre(self.manifold, centre)
         xyz = np.asarray(self.xyz, float).reshape(-1, 3)
+        b = charge_field(make_fields(fields), self.manifold,
+                         np.stack([T.ravel(), P.ravel()], 1), xyz,
+                         float(np.sum(self.weights)), hbar)
+        c = chart_centre(self.manifold, centre)
         root = int(np.argmin(np.linalg.norm(xyz - c.xyz, axis=1)))
         return to_axisym_gauge(psi0, T, P, normal_coordinates(c, xyz), root,
                                self.spectrum.charge_potential, b)

@@ -27,27 +27,32 @@ import numpy as np
 
 from .bundle import DiscreteBundle
 
-__all__ = ["charge_field_at_nodes", "to_bundle_gauge", "to_axisym_gauge", "tree_gauge"]
+__all__ = ["charge_field", "charge_field_at_nodes", "to_bundle_gauge", "to_axisym_gauge",
+           "tree_gauge"]
+
+
+def charge_field(fields, manifold, coords: np.ndarray | None, xyz: np.ndarray, area: float,
+                 hbar: float = 1.0) -> np.ndarray:
+    """b = qB/ħ at points (P,): the uniform field of ``fields.flux`` quanta over ``area``,
+    or the ``fields.field`` formula at the points (chart ``coords`` (P, 2) where there are
+    some, and ``xyz`` (P, 3); the discretisations' own reading of a field formula,
+    :func:`~.discretisations.fields_bundle.surface_function`)."""
+    from .discretisations.fields_bundle import surface_function
+
+    if not fields.magnetic:
+        return np.zeros(len(xyz))
+    if fields.flux is not None:
+        return np.full(len(xyz), 2 * np.pi * fields.flux / float(area))
+    B = surface_function(fields.field, "field", manifold)(coords, np.asarray(xyz, float))
+    return fields.charge / hbar * B
 
 
 def charge_field_at_nodes(bundle: DiscreteBundle, manifold, fields, hbar: float = 1.0
                           ) -> np.ndarray:
-    """b = qB/ħ at the bundle's nodes (N,): the uniform field of ``fields.flux`` quanta over
-    the bundle's area, or the ``fields.field`` formula at the nodes (the surface's
-    coordinates where the bundle has them, and x, y, z)."""
-    from .fields import evaluate_formula
-
-    n = bundle.n_nodes
-    if not fields.magnetic:
-        return np.zeros(n)
-    if fields.flux is not None:
-        return np.full(n, 2 * np.pi * fields.flux / float(np.sum(bundle.mass)))
-    values = {"x": bundle.xyz[:, 0], "y": bundle.xyz[:, 1], "z": bundle.xyz[:, 2]}
-    coords = bundle.info.get("coords")
-    if manifold is not None and coords is not None:
-        names = [str(c) for c in manifold.coords]
-        values.update(zip(names, np.asarray(coords, float).T, strict=True))
-    return fields.charge / hbar * evaluate_formula(fields.field, values, "field")
+    """:func:`charge_field` at the bundle's nodes (its area the bundle's)."""
+    coords = bundle.info.get("coords") if manifold is not None else None
+    return charge_field(fields, manifold, coords, bundle.xyz, float(np.sum(bundle.mass)),
+                        hbar)
 
 
 def to_bundle_gauge(bundle: DiscreteBundle, psi: np.ndarray, xi: np.ndarray, b: np.ndarray,
