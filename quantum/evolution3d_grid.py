@@ -112,7 +112,7 @@ def run_grid(p: SpacePacket, times: np.ndarray, resolution: int, propagator: str
     from .discretisations.grid3d import chart_axes
     from .discretisations.grid3d_bloch import grid3d_bundle, invariant_axes
     from .evolution import Chebyshev, CrankNicolson, Krylov
-    from .packet_evolution import KRYLOV_TOL
+    from .packet_evolution import KRYLOV_TOL, spectrum_floor
     from .packets3d import grid_packet
     from .solve3d import grid3d_shape
 
@@ -152,7 +152,7 @@ def run_grid(p: SpacePacket, times: np.ndarray, resolution: int, propagator: str
         interval, t_end = float(times[1] - times[0]), float(times[-1])
         # the propagators assume a spectrum from 0: run on H − V_min·M (only |ψ|² and ⟨H⟩
         # are recorded, so the global phase e^{−iV_min t/ħ} needs no restoring)
-        floor = min(0.0, float(np.min(V))) if varying else 0.0
+        floor = spectrum_floor(bundle)
         Hp = H - floor * M if floor else H
         if propagator == "cn":
             step = dt if dt is not None else min(0.02 * hbar / max(E0 - floor, 1e-300),
