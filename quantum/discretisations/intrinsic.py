@@ -50,7 +50,7 @@ from functools import cached_property
 import numpy as np
 
 from ..bundle import DiscreteBundle
-from .mesh_checks import MeshError, _check_face_holonomies
+from .mesh_checks import HalfedgeFaces, MeshError, _check_face_holonomies
 
 __all__ = ["IntrinsicTriangulation", "flip_to_delaunay", "intrinsic_bundle", "primary_halfedges",
            "DELAUNAY_TOLERANCE"]
@@ -77,7 +77,7 @@ def _areas(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class IntrinsicTriangulation:
+class IntrinsicTriangulation(HalfedgeFaces):
     """A triangulation of a mesh's vertices by intrinsic edges (the duck type of the
     :class:`~.mesh.TriangleMesh` attributes that :mod:`.fields_bundle` reads).
 
@@ -101,18 +101,6 @@ class IntrinsicTriangulation:
     n_flips: int
     unflippable: int
     coords: np.ndarray | None = None
-
-    @property
-    def n_vertices(self) -> int:
-        return len(self.vertices)
-
-    @cached_property
-    def tails(self) -> np.ndarray:
-        return self.faces.reshape(-1)
-
-    @cached_property
-    def heads(self) -> np.ndarray:
-        return np.roll(self.faces, -1, axis=1).reshape(-1)
 
     @property
     def halfedge_vectors(self) -> np.ndarray:

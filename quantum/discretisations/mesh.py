@@ -39,6 +39,7 @@ import numpy as np
 from ..bundle import DiscreteBundle
 from ..fields import Fields
 from .mesh_checks import (
+    HalfedgeFaces,
     MeshError,
     _check_face_holonomies,
     _edge_problem,
@@ -54,7 +55,7 @@ __all__ = ["TriangleMesh", "MeshError", "icosphere", "geodesic_sphere", "mesh_bu
 
 
 @dataclass(frozen=True, eq=False)
-class TriangleMesh:
+class TriangleMesh(HalfedgeFaces):
     """An oriented manifold triangle mesh, closed or with boundary: vertices (V, 3), faces (F, 3).
 
     Halfedge h = 3f + c runs from ``faces[f, c]`` to ``faces[f, (c+1) % 3]``. Construction
@@ -110,18 +111,6 @@ class TriangleMesh:
         """(3F, 3): head minus tail of every halfedge, within its face."""
         P = self.corner_positions
         return (np.roll(P, -1, axis=1) - P).reshape(-1, 3)
-
-    @property
-    def n_vertices(self) -> int:
-        return len(self.vertices)
-
-    @cached_property
-    def tails(self) -> np.ndarray:
-        return self.faces.reshape(-1)
-
-    @cached_property
-    def heads(self) -> np.ndarray:
-        return np.roll(self.faces, -1, axis=1).reshape(-1)
 
     @cached_property
     def twin(self) -> np.ndarray:

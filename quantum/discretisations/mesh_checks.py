@@ -10,6 +10,7 @@ of a mesh's transport angles to one along a spanning tree of the dual graph
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -23,6 +24,28 @@ if TYPE_CHECKING:
 
 class MeshError(InputError):
     """A mesh that cannot be used (one-line message naming the problem)."""
+
+
+class HalfedgeFaces:
+    """The halfedges of a triangulation with ``vertices`` and ``faces`` (F, 3): halfedge
+    h = 3f + c runs from ``faces[f, c]`` to ``faces[f, (c+1) % 3]`` — shared by the mesh as
+    given (:class:`~.mesh.TriangleMesh`) and its intrinsic triangulation
+    (:class:`~.intrinsic.IntrinsicTriangulation`)."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+
+    @property
+    def n_vertices(self) -> int:
+        return len(self.vertices)
+
+    @cached_property
+    def tails(self) -> np.ndarray:
+        return self.faces.reshape(-1)
+
+    @cached_property
+    def heads(self) -> np.ndarray:
+        return np.roll(self.faces, -1, axis=1).reshape(-1)
 
 
 def _edge_problem(tail: np.ndarray, head: np.ndarray, n: int) -> str:
