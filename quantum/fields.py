@@ -35,7 +35,7 @@ from curvedspin.classical.errors import InputError, finite_number
 _finite = finite_number
 
 __all__ = ["Fields", "ORDERINGS", "make_fields", "NO_FIELDS", "evaluate_formula",
-           "parse_field_formula"]
+           "parse_field_formula", "discretisation_args"]
 
 ORDERINGS = ("laplace", "dacosta")
 
@@ -114,6 +114,14 @@ def make_fields(fields: Fields | Mapping | None = None, **kwargs) -> Fields:
         raise InputError(f"unknown field setting(s): {', '.join(sorted(unknown))}")
     data = {k: v for k, v in data.items() if v is not None}
     return Fields(**data)
+
+
+def discretisation_args(fields: Fields | None, hbar: float, mass: float) -> dict:
+    """The keywords of the discretisations (``discretise``, ``mesh_bundle``) for ``fields``:
+    none for the plain Hamiltonian (so its bundles stay exactly as they were)."""
+    if fields is None or fields.trivial:
+        return {}
+    return {"fields": fields, "hbar": hbar, "mass": mass}
 
 
 def parse_field_formula(text: str, variables, what: str):

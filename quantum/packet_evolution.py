@@ -207,17 +207,17 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
     from .discretisations import discretise
     from .discretisations.grid import GridError
     from .evolution import Chebyshev, CrankNicolson, Krylov
+    from .fields import discretisation_args
     from .observables import Recorder, project_to_surface, unknowns
     from .packets import gaussian_packet
 
     t0 = time.perf_counter()
-    field_args = ({} if fields is None or fields.trivial
-                  else {"fields": fields, "hbar": hbar, "mass": mass})
+    field_args = discretisation_args(fields, hbar, mass)
 
     def build(meth: str):
-        icosphere = meth == "mesh" and manifold.name in ("sphere", "spheroid")
-        return discretise(manifold, meth, resolution or (5 if icosphere else 64),
-                          spin_structure, **field_args)
+        res = evolution_resolution(manifold, meth, resolution)
+        _check_evolution_memory(manifold, meth, res, spin, propagator, len(snaps))
+        return discretise(manifold, meth, res, spin_structure, **field_args)
 
     if manifold is None:
         from .discretisations.mesh import mesh_bundle
@@ -238,9 +238,6 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
                              intrinsic=mesh_operator == "intrinsic")
     else:
         meth = "grid" if method == "auto" else method
-        icos = meth == "mesh" and manifold.name in ("sphere", "spheroid")
-        _check_evolution_memory(manifold, meth, resolution or (5 if icos else 64), spin,
-                                propagator, len(snaps))
         try:
             bundle = build(meth)
         except GridError:
@@ -288,6 +285,14 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
             "resolution": bundle.info.get("resolution"), "dt": dt,
             "timings": {"setup_s": setup, "evolve_s": time.perf_counter() - t1},
             "title": f"{name}, s = {spin}, {meth}, {prop.name}"}
+
+
+def evolution_resolution(manifold, method: str, resolution: int | None) -> int:
+    """The resolution of an evolution's bundle: as given, else 5 (icosphere level) for the
+    mesh of a sphere or spheroid and 64 otherwise (cheaper than the spectra's defaults)."""
+    if resolution is not None:
+        return resolution
+    return 5 if method == "mesh" and manifold.name in ("sphere", "spheroid") else 64
 
 
 def _check_evolution_memory(manifold, method: str, resolution: int | None, spin,

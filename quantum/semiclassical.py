@@ -254,20 +254,16 @@ def _quantum_bundle(manifold, spin, at, heading, wavenumber, width, times, *, me
     from .bundle import assemble
     from .discretisations import discretise
     from .evolution import Chebyshev, CrankNicolson
+    from .fields import discretisation_args
     from .observables import centroid, spread
-    from .packet_evolution import _check_evolution_memory
+    from .packet_evolution import _check_evolution_memory, evolution_resolution, spectrum_floor
     from .packets import gaussian_packet
 
-    icos = method == "mesh" and manifold.name in ("sphere", "spheroid")
-    res = resolution or (5 if icos else 64)
+    res = evolution_resolution(manifold, method, resolution)
     _check_evolution_memory(manifold, method, res, spin, propagator, len(snap_idx))
-    from .packet_evolution import spectrum_floor
-
-    extra = ({} if fields is None or fields.trivial
-             else {"fields": fields, "hbar": hbar, "mass": mass})
     bundle = discretise(manifold, method, res,
                         spin_structure=spin_structure if Fraction(spin).denominator == 2
-                        else None, **extra)
+                        else None, **discretisation_args(fields, hbar, mass))
     H, M = assemble(bundle, spin, hbar=hbar, mass=mass)
     psi = gaussian_packet(bundle, manifold, spin, tuple(at), heading, wavenumber, width,
                           fields=fields, hbar=hbar)

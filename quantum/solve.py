@@ -25,7 +25,7 @@ from curvedspin.classical.surfaces import make_surface, resolve_params, surface_
 from .discretisations import METHODS, default_resolution, discretise
 from .discretisations.axisym import axisym_spectrum, is_axisymmetric
 from .exact import flat_torus_eigenvalues, sphere_eigenvalues
-from .fields import Fields, make_fields
+from .fields import Fields, discretisation_args, make_fields
 from .memory import check_fits
 from .spectrum import DENSE_LIMIT, Multiplet, group_multiplets, lowest_eigenpairs
 from .spin import parse_spin
@@ -336,7 +336,7 @@ def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: st
         timings["read_s"] = time.perf_counter() - tr
         check_fits(None, "mesh", None, k, dof=surface_mesh.n_vertices, spin=s,
                    report=memory_report)
-        bundle = mesh_bundle(surface_mesh, **_field_args(fields, hbar, mass),
+        bundle = mesh_bundle(surface_mesh, **discretisation_args(fields, hbar, mass),
                              intrinsic=mesh_operator == "intrinsic")
         res = None
         report = bundle.info.get("mesh_report")
@@ -351,7 +351,7 @@ def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: st
         res = default_resolution(manifold, method) if resolution is None else resolution
         check_fits(manifold, method, res, k, spin=s, report=memory_report)
         bundle = discretise(manifold, method, res, spin_structure,
-                            **_field_args(fields, hbar, mass))
+                            **discretisation_args(fields, hbar, mass))
     if method == "mesh":
         info["euler_characteristic"] = bundle.info["euler_characteristic"]
         info["total_holonomy"] = total_holonomy(bundle)
@@ -392,13 +392,6 @@ def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: st
         faces=_drawable_faces(bundle),
         timings={"assemble_s": t1 - t0, "solve_s": t2 - t1, **timings}, info=info,
     )
-
-
-def _field_args(fields: Fields | None, hbar: float, mass: float) -> dict:
-    """The discretisations' field keywords (none for the plain Hamiltonian)."""
-    if fields is None or fields.trivial:
-        return {}
-    return {"fields": fields, "hbar": hbar, "mass": mass}
 
 
 def _drawable_faces(bundle: DiscreteBundle) -> np.ndarray | None:
