@@ -28,6 +28,9 @@ Measured kinetic momentum (:func:`curvedspin.quantum.observables.kinetic_momentu
 m d⟨x⟩/dt): on a sphere of radius R the continuum value is ħk(1 − Δ²/(3R²)) along ĥ (the R³
 sum of tangent vectors that tilt away from the centre's tangent plane), i.e. 0.33 % low at
 Δ = 0.1 R, growing like Δ²/R² beyond; the discretisation adds O((kh)²).
+
+:func:`superposition` here combines eigenvectors; coherent superpositions of *packets*, with
+relative phases anchored in a common frame, are :mod:`curvedspin.quantum.superposition`.
 """
 
 from __future__ import annotations
