@@ -4,11 +4,13 @@
   factorisation (SuperLU) reused for every step. The step is a Cayley transform, unitary in the
   M norm (norm drift is rounding only) and energy-conserving; its phase error is
   (E dt/ħ)³/12 per step, so order 2 in dt over a fixed time.
-* :class:`Chebyshev` — e^{−iAt/ħ}, A = M^{−1/2} H M^{−1/2}, by the Chebyshev expansion on the
-  spectral interval [0, λ_max] (λ_max from Gershgorin: a rigorous bound); coefficients are
-  Bessel functions, the series is cut when the remaining terms sum to less than ``tol``
-  (relative, in the M norm) and long times are split into sub-steps of ≤ 200 terms each.
-  λ_max is the smaller of the Gershgorin bound and 1.02 × the Lanczos estimate.
+* :class:`Chebyshev` (its own module, :mod:`.chebyshev`) — e^{−iAt/ħ},
+  A = M^{−1/2} H M^{−1/2}, by the Chebyshev expansion on the spectral interval [0, λ_max]
+  (λ_max: a Lanczos Ritz value plus its residual, capped by Gershgorin,
+  :func:`spectral_bound`); coefficients are Bessel functions, computed once per sample
+  interval, blocks of sample intervals share one recurrence, and the series is cut when the
+  remaining terms sum to less than ``tol`` (relative, in the M norm: a rigorous truncation
+  bound, summed in ``error_bound``).
 
 * :class:`Krylov` — one state evolved in its shift-invert Krylov space (Rayleigh–Ritz),
   grown until the state (or the autocorrelation) converges to ``tol``; the cost follows the
@@ -31,24 +33,19 @@ from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sps
-import scipy.sparse.linalg as spla
-from scipy.special import jv
 
-from curvedspin.classical.errors import InputError
 from curvedspin.progress import ProgressCallback, steps
 
+from .chebyshev import Chebyshev, chebyshev_terms, spectral_bound
+from .evolution_errors import EvolutionError
 from .threads import one_blas_thread
 
 __all__ = ["EvolutionError", "CrankNicolson", "Chebyshev", "Krylov", "EigenDecomposition",
-           "cn_energy",
+           "cn_energy", "chebyshev_terms", "spectral_bound",
            "check_times", "DENSE_LIMIT"]
 
 DENSE_LIMIT = 4000   # unknowns up to which EigenDecomposition diagonalises densely
 MAX_STEPS = 10_000_000   # time steps of a fixed dt (check_times)
-
-
-class EvolutionError(InputError):
-    """Bad time-stepping input (one-line message)."""
 
 
 def check_times(t_end: float, dt: float | None = None, samples: int = 2) -> np.ndarray:
@@ -124,78 +121,6 @@ class CrankNicolson:
                 bar.update(int(c - done))
                 done = int(c)
                 record(float(t), psi)
-        return psi
-
-
-class Chebyshev:
-    """e^{−iHt/ħ} (with the mass matrix) by a Chebyshev expansion, error ``tol`` per call."""
-
-    name = "chebyshev"
-    MAX_TERMS = 200
-
-    def __init__(self, H, M, hbar: float = 1.0, tol: float = 1e-12) -> None:
-        self.hbar, self.tol = float(hbar), float(tol)
-        m = np.real(M.diagonal())
-        if sps.issparse(M) and (M - sps.diags(M.diagonal())).count_nonzero():
-            raise EvolutionError("the Chebyshev propagator needs a diagonal (lumped) mass "
-                                 "matrix")
-        self._r = 1.0 / np.sqrt(m)
-        self._A = sps.csr_matrix(sps.diags(self._r) @ sps.csr_matrix(H) @ sps.diags(self._r))
-        lam_max = float(np.max(np.asarray(abs(self._A).sum(axis=1)).ravel()))  # Gershgorin
-        if self._A.shape[0] > 64:
-            try:   # Lanczos estimate with a 2 % margin: the Gershgorin bound is often loose
-                est = spla.eigsh(self._A, k=1, which="LA", tol=1e-6,
-                                 return_eigenvectors=False)[0]
-                lam_max = min(lam_max, 1.02 * float(np.real(est)) + 1e-12)
-            except (spla.ArpackNoConvergence, spla.ArpackError):
-                pass
-        self.lam_max = lam_max
-        self._c = 0.5 * lam_max            # spectrum in [0, λ_max] = c + r[−1, 1]
-        self._half = 0.5 * lam_max * (1 + 1e-12) + 1e-300
-        self.terms = 0
-
-    def _chebyshev(self, phi: np.ndarray, tau: float) -> np.ndarray:
-        """e^{−iAτ} φ (τ = t/ħ) for one sub-step."""
-        z = self._half * tau
-        K = int(max(abs(z) + 10 * abs(z) ** (1 / 3) + 20, 20))
-        ks = np.arange(K + 1)
-        b = jv(ks, z)
-        # the tail beyond k is bounded by |J_k| decay: stop when the remaining sum < tol
-        tail = np.cumsum(np.abs(b[::-1]))[::-1]
-        last = int(np.flatnonzero(tail > self.tol / 4)[-1]) + 1 if np.any(
-            tail > self.tol / 4) else 1
-        coef = (2.0 * (-1j) ** ks[:last + 1] * b[:last + 1])
-        coef[0] *= 0.5
-
-        def X(v: np.ndarray) -> np.ndarray:
-            return (self._A @ v - self._c * v) / self._half
-
-        t0, t1 = phi, X(phi)
-        out = coef[0] * t0 + (coef[1] * t1 if last >= 1 else 0)
-        for k in range(2, last + 1):
-            t0, t1 = t1, 2 * X(t1) - t0
-            out = out + coef[k] * t1
-        self.terms += last
-        return np.exp(-1j * self._c * tau) * out
-
-    def propagate(self, psi: np.ndarray, t: float) -> np.ndarray:
-        tau = float(t) / self.hbar
-        if tau == 0:
-            return np.array(psi, dtype=complex)
-        nsub = max(1, math.ceil(self._half * abs(tau) / (0.8 * self.MAX_TERMS)))
-        phi = np.asarray(psi, dtype=complex) / self._r
-        for _ in range(nsub):
-            phi = self._chebyshev(phi, tau / nsub)
-        return phi * self._r
-
-    def run(self, psi: np.ndarray, times: np.ndarray, record: Callable[[float, np.ndarray], None],
-            quiet: bool = True, progress: ProgressCallback | None = None) -> np.ndarray:
-        with steps(len(times) - 1, progress, quiet=quiet, desc="Chebyshev") as bar:
-            record(float(times[0]), psi)
-            for a, b in zip(times[:-1], times[1:], strict=True):
-                psi = self.propagate(psi, b - a)
-                bar.update()
-                record(float(b), psi)
         return psi
 
 

@@ -27,10 +27,13 @@ if TYPE_CHECKING:
     from curvedspin.classical.geometry import Manifold
     from curvedspin.progress import ProgressCallback
 
-__all__ = ["RecordedRun", "EvolutionResult", "evolve_packet", "PROPAGATORS", "KRYLOV_TOL"]
+__all__ = ["RecordedRun", "EvolutionResult", "evolve_packet", "PROPAGATORS", "KRYLOV_TOL",
+           "DEFAULT_PROPAGATOR"]
 
-PROPAGATORS = ("cn", "chebyshev", "krylov", "exact")
+PROPAGATORS = ("auto", "cn", "chebyshev", "krylov", "exact")
+DEFAULT_PROPAGATOR = "auto"   # the cheapest at the target accuracy (quantum.propagators)
 KRYLOV_TOL = 1e-6   # on the state, relative, block to block (evolution.Krylov)
+CHEBYSHEV_BLOCK = 16   # work vectors of Chebyshev's blocked outputs, for the memory estimate
 
 
 class RecordedRun:
@@ -70,8 +73,11 @@ class EvolutionResult(RecordedRun):
     """The recorded evolution of a packet.
 
     ``data`` holds the arrays (``t, centroid_xyz, norm, energy`` and ``centroid_surface,
-    spread, momentum, density, snapshot_t, xyz, spin, dof``, as the npz of ``curvedspin
-    evolve --out``); the other fields describe the run.
+    spread, momentum, density, snapshot_t, xyz, spin, dof``, and ``states`` when asked, as
+    the npz of ``curvedspin evolve --out``); the other fields describe the run:
+    ``propagator`` the one used, ``propagator_requested`` the one asked for (``auto``
+    picks), ``tolerance`` its target, ``error_estimate`` its estimate of the state's error
+    at the last sample (relative, M norm) and ``work`` the predicted operations.
     """
 
     surface: str
@@ -88,6 +94,10 @@ class EvolutionResult(RecordedRun):
     title: str = ""
     timings: dict[str, float] = field(default_factory=dict)
     fields: dict = field(default_factory=dict)
+    propagator_requested: str | None = None
+    tolerance: float | None = None
+    error_estimate: float | None = None
+    work: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """The JSON summary ``curvedspin evolve --json`` prints (its keys are a contract;
@@ -96,6 +106,9 @@ class EvolutionResult(RecordedRun):
         return {
             "surface": self.surface, "params": self.params, "spin": str(self.spin),
             **self._run_keys(), **self.fields,
+            "propagator_requested": self.propagator_requested or self.propagator,
+            "tolerance": self.tolerance, "error_estimate": self.error_estimate,
+            "work": dict(self.work),
             "final_centroid": [float(x) for x in d["centroid_xyz"][-1]],
             "final_centroid_surface": [float(x) for x in d["centroid_surface"][-1]],
             "timings": {k: round(v, 6) for k, v in self.timings.items()},
@@ -117,10 +130,12 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
                   at: Sequence[float], heading: float = 0.0, wavenumber: float = 0.0,
                   width: float, t_end: float, dt: float | None = None, samples: int = 101,
                   snapshots: int = 5, method: str = "auto", resolution: int | None = None,
-                  propagator: str = "cn", spin_structure: str | None = None,
+                  propagator: str = DEFAULT_PROPAGATOR, spin_structure: str | None = None,
                   hbar: float = 1.0, mass: float = 1.0, quiet: bool = True,
                   progress: ProgressCallback | None = None,
-                  fields=None, mesh_operator: str = "intrinsic") -> EvolutionResult:
+                  fields=None, mesh_operator: str = "intrinsic",
+                  tolerance: float | None = None,
+                  save_states: bool = False) -> EvolutionResult:
     """Evolve a Gaussian packet |ψ|² ∝ exp(−d²/(2Δ²)) with kinetic momentum ħk.
 
     Parameters
@@ -139,7 +154,9 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
     method, resolution, propagator, spin_structure
         ``auto`` (grid where the chart allows, else mesh), ``grid`` or ``mesh``; the
         resolution as for the spectrum (default 64 for grid, level 5 for icospheres);
-        ``cn``, ``chebyshev``, ``krylov`` or ``exact`` (surfaces of revolution).
+        ``auto`` (default: the cheapest of chebyshev and the dense eigenbasis at the
+        tolerance by :mod:`~curvedspin.quantum.propagators`' cost model, cn when dt is
+        given), ``cn``, ``chebyshev``, ``krylov`` or ``exact`` (surfaces of revolution).
     hbar, mass, quiet, progress
         Units; ``progress`` receives the fraction done (:mod:`curvedspin.progress`), and
         without it a terminal bar is drawn unless ``quiet``.
@@ -149,16 +166,33 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
         the charge's connection, so its kinetic momentum is ħk in any field.
     mesh_operator
         A mesh file's operator: ``intrinsic`` (intrinsic Delaunay, default) or ``given``.
+    tolerance
+        The propagator's target accuracy: the state's relative error in the mass norm at
+        every sample (auto's default 1e-8; chebyshev's default 1e-12 per expansion; krylov
+        1e-6 block to block); not for cn (dt sets its accuracy) or exact.
+    save_states
+        Keep ψ at every sample (``data["states"]``, one row per sample, the unknowns' order
+        of ``xyz`` and ``density``, normalised as they are, the potential floor's phase
+        e^{−iV_min t/ħ} included); refused beforehand if they would not fit in memory.
     """
     import numpy as np
 
-    from curvedspin.classical.surfaces import make_surface
-
     from .evolution import check_times
+    from .propagators import check_tolerance
     from .spin import parse_spin
 
     if propagator not in PROPAGATORS:
         raise InputError(f"unknown propagator {propagator!r} (known: {', '.join(PROPAGATORS)})")
+    check_tolerance(tolerance)
+    if tolerance is not None and propagator in ("cn", "exact"):
+        raise InputError(f"tolerance is not used by propagator {propagator!r} (cn: dt sets "
+                         "its accuracy; exact: rounding only)", params=("tolerance",))
+    if tolerance is not None and dt is not None:
+        raise InputError("give tolerance or dt, not both: dt is the Crank–Nicolson step",
+                         params=("tolerance", "dt"))
+    if save_states and propagator == "exact":
+        raise InputError("save_states applies to the bundle propagators; the exact "
+                         "propagator evaluates on its own grid", params=("save_states",))
     if not (math.isfinite(width) and width > 0):
         raise InputError(f"width must be positive, got {width:g}")
     if snapshots < 0:
@@ -176,6 +210,9 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
             raise InputError("propagator 'exact' needs a surface of revolution, not a mesh")
     else:
         if isinstance(space, str):
+            # imported here: a mesh file's run needs no symbolic geometry (sympy: ~0.5 s)
+            from curvedspin.classical.surfaces import make_surface
+
             manifold, name, values = make_surface(space, params), space, dict(params or {})
         else:
             manifold, name, values = space, space.name, dict(space.params)
@@ -185,38 +222,49 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
     snaps = snapshot_indices(samples, snapshots)
     t0 = time.perf_counter()
     run = _run_exact if propagator == "exact" else _run_bundle
+    extra = {"tolerance": tolerance, "save_states": save_states} if propagator != "exact" \
+        else {}
     out = run(manifold, mesh, s, tuple(at), heading, wavenumber, width, times, snaps,
               method=method, resolution=resolution, propagator=propagator, dt=dt,
               spin_structure=spin_structure, hbar=hbar, mass=mass, quiet=quiet, name=name,
-              progress=progress, fields=fields,
+              progress=progress, fields=fields, **extra,
               **({"mesh_operator": mesh_operator} if mesh is not None else {}))
     out["timings"]["total_s"] = time.perf_counter() - t0
     return EvolutionResult(surface=name, params=values, spin=s, method=out["method"],
-                           propagator=propagator, resolution=out["resolution"],
+                           propagator=out.get("propagator", propagator),
+                           resolution=out["resolution"],
                            dof=int(out["dof"]), t_end=float(t_end), samples=int(samples),
                            dt=out["dt"], data=out["data"], title=out["title"],
-                           timings=out["timings"], fields=fields.to_dict())
+                           timings=out["timings"], fields=fields.to_dict(),
+                           propagator_requested=propagator,
+                           tolerance=out.get("tolerance"),
+                           error_estimate=out.get("error_estimate", 1e-12 if propagator ==
+                                                  "exact" else None),
+                           work=out.get("work", {}))
 
 
 def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, snaps, *,
                 method, resolution, propagator, dt, spin_structure, hbar, mass, quiet,
-                name, progress=None, fields=None, mesh_operator="intrinsic") -> dict:
+                name, progress=None, fields=None, mesh_operator="intrinsic",
+                tolerance=None, save_states=False) -> dict:
     import numpy as np
 
     from .bundle import assemble
     from .discretisations import discretise
     from .discretisations.grid import GridError
-    from .evolution import Chebyshev, CrankNicolson, Krylov
     from .fields import discretisation_args
-    from .observables import Recorder, project_to_surface, unknowns
+    from .observables import project_to_surface, unknowns
     from .packets import gaussian_packet
+    from .propagators import plan_propagator
 
     t0 = time.perf_counter()
+    states = len(times) if save_states else 0
     field_args = discretisation_args(fields, hbar, mass)
 
     def build(meth: str):
         res = evolution_resolution(manifold, meth, resolution)
-        _check_evolution_memory(manifold, meth, res, spin, propagator, len(snaps))
+        _check_evolution_memory(manifold, meth, res, spin, propagator, len(snaps),
+                                states=states)
         return discretise(manifold, meth, res, spin_structure, **field_args)
 
     if manifold is None:
@@ -233,7 +281,7 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
         meth = "mesh"
         surface_mesh = read_mesh(mesh)
         _check_evolution_memory(None, "mesh", None, spin, propagator, len(snaps),
-                                surface_mesh.n_vertices)
+                                surface_mesh.n_vertices, states=states)
         bundle = mesh_bundle(surface_mesh, **field_args,
                              intrinsic=mesh_operator == "intrinsic")
     else:
@@ -254,21 +302,13 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
     floor = spectrum_floor(bundle)
     Hp = H - floor * M if floor else H
     coords = bundle.xyz[unknowns(bundle)]       # nested-dissection orderings of the LU
-    interval = float(times[1] - times[0])
-    t_end = float(times[-1])
-    if propagator == "cn":
-        # the phase CN must resolve turns at (E − V_min)/ħ: the floor is taken out of H
-        step = dt if dt is not None else min(0.02 * hbar / max(E0 - floor, 1e-300),
-                                             t_end / 100)
-        steps = max(1, math.ceil(interval / step - 1e-9))
-        dt = interval / steps
-        prop = CrankNicolson(Hp, M, dt, hbar=hbar, coords=coords)
-    else:
-        dt = None
-        prop = Chebyshev(Hp, M, hbar=hbar) if propagator == "chebyshev" else \
-            Krylov(Hp, M, psi, t_end, hbar=hbar, tol=KRYLOV_TOL, coords=coords)
+    # the cost model picks (auto) and refuses a run beyond the work limit before any
+    # propagation; cn's default step turns its phase at (E − V_min)/ħ by 0.02 per step
+    plan = plan_propagator(Hp, M, psi, times, propagator, tolerance=tolerance, dt=dt,
+                           hbar=hbar, energy=E0 - floor, coords=coords)
+    prop, dt = plan.propagator, plan.dt
     setup = time.perf_counter() - t0
-    rec = Recorder(bundle, H, M, spin, hbar=hbar, snapshot_indices=snaps)
+    rec = _recorder(bundle, H, M, spin, hbar, snaps, save_states)
     t1 = time.perf_counter()
     record = rec.record if not floor else \
         (lambda t, state: rec.record(t, state * np.exp(-1j * floor * t / hbar)))
@@ -281,10 +321,63 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
     faces = bundle.info.get("faces")
     if faces is not None and bundle.dirichlet is None:
         data["faces"] = faces
+    work = {"kind": plan.kind, "predicted": int(plan.operations),
+            "flops": None if math.isnan(plan.work) else float(plan.work)}
+    if plan.name == "chebyshev":
+        work.update(done=int(prop.terms), lam_max=float(prop.lam_max))
     return {"data": data, "dof": bundle.dof, "method": meth,
             "resolution": bundle.info.get("resolution"), "dt": dt,
             "timings": {"setup_s": setup, "evolve_s": time.perf_counter() - t1},
-            "title": f"{name}, s = {spin}, {meth}, {prop.name}"}
+            "title": f"{name}, s = {spin}, {meth}, {plan.name}", "propagator": plan.name,
+            "tolerance": plan.tolerance, "error_estimate": plan.error_estimate(),
+            "work": work}
+
+
+def _recorder(bundle, H, M, spin, hbar, snaps, keep_states):
+    """:class:`~.observables.Recorder` with its momentum from three sparse matrices built
+    once: ⟨π⟩_d = ħ Im(f* K_d f)/‖ψ‖², K_d = Σ_edges w_ij U_ij (x_j − x_i)_d e_i e_jᵀ, the
+    same sum as :func:`~.observables.kinetic_momentum`, which rebuilds the transports at
+    every sample (21 ms a sample under the profiler on 40,962 vertices: most of recording
+    101 samples). Its ``record`` repeats :meth:`Recorder.record` but for the momentum."""
+    import numpy as np
+    import scipy.sparse as sps
+
+    from . import observables as obs
+    from .observables import Recorder
+
+    class PacketRecorder(Recorder):
+        def _operators(self) -> list:
+            i, j = self.bundle.edges.T
+            wu = self.bundle.weights * self.bundle.transports(self.spin)
+            dx = self.bundle.xyz[j] - self.bundle.xyz[i]
+            n = self.bundle.n_nodes
+            return [sps.csr_matrix((wu * dx[:, d], (i, j)), shape=(n, n)) for d in range(3)]
+
+        def record(self, t: float, psi: np.ndarray) -> None:
+            # Recorder.record's observables, the momentum by K (the rest as there)
+            k = len(self.t)
+            if k == 0:
+                self._K = self._operators()
+            self.t.append(float(t))
+            self.norm.append(obs.norm(self.bundle, psi))
+            self.energy.append(obs.energy(self.H, self.M, psi))
+            self.centroid_xyz.append(obs.centroid(self.bundle, psi))
+            self.spread.append(obs.spread(self.bundle, psi))
+            f = obs.full_vector(self.bundle, psi)
+            fc = np.conj(f)
+            self.momentum.append(self.hbar * np.array([float(np.imag(fc @ (K @ f)))
+                                                       for K in self._K])
+                                 / self.norm[-1])
+            if k in self.snapshot_indices:
+                self.snapshots[k] = obs.density(psi)
+            if self.keep_states:
+                self.states.append(np.array(psi))
+
+    if bundle.quaternions is not None:      # a 3D fibre: the base class's general sum
+        return Recorder(bundle, H, M, spin, hbar=hbar, snapshot_indices=snaps,
+                        keep_states=keep_states)
+    return PacketRecorder(bundle, H, M, spin, hbar=hbar, snapshot_indices=snaps,
+                          keep_states=keep_states)
 
 
 def evolution_resolution(manifold, method: str, resolution: int | None) -> int:
@@ -296,11 +389,14 @@ def evolution_resolution(manifold, method: str, resolution: int | None) -> int:
 
 
 def _check_evolution_memory(manifold, method: str, resolution: int | None, spin,
-                            propagator: str, snapshots: int, dof: int | None = None) -> None:
+                            propagator: str, snapshots: int, dof: int | None = None,
+                            states: int = 0) -> None:
     """Refuse, with the numbers and before any work, an evolution that would not fit: the
     factorisation of Crank–Nicolson and Krylov (the eigen-solver's estimate with a few
-    vectors, :func:`~.memory.check_fits`) and the recorded density snapshots with the
-    propagators' work vectors (:func:`~.memory.check_states_fit`)."""
+    vectors, :func:`~.memory.check_fits`) and the recorded density snapshots, the saved
+    ``states`` (one per sample with save_states: states × dof × 16 bytes) and the
+    propagators' work vectors (Chebyshev's blocked outputs among them) by
+    :func:`~.memory.check_states_fit`."""
     from curvedspin.classical.errors import MemoryLimitError
 
     from .discretisations import estimate_dof
@@ -316,8 +412,14 @@ def _check_evolution_memory(manifold, method: str, resolution: int | None, spin,
     elif dof is None and resolution is not None:
         dof = estimate_dof(manifold, method, resolution)
     if dof:
-        check_states_fit(int(snapshots) + 8, int(dof), "evolve: the density snapshots and "
-                         "the propagator's work vectors", params=("snapshots", "resolution"))
+        if states:
+            check_states_fit(int(states) + int(snapshots) + 8 + CHEBYSHEV_BLOCK, int(dof),
+                             f"evolve: the {int(states):,} saved states (one per sample), "
+                             "the density snapshots and the propagator's work vectors",
+                             params=("samples", "resolution"))
+        check_states_fit(int(snapshots) + 8 + CHEBYSHEV_BLOCK, int(dof),
+                         "evolve: the density snapshots and the propagator's work vectors",
+                         params=("snapshots", "resolution"))
 
 
 def spectrum_floor(bundle) -> float:

@@ -3,9 +3,18 @@
     curvedspin evolve [--surface NAME --param KEY=VALUE ...] --spin S --at U V --heading A
                       --wavenumber K --width W --t-end T [--dt DT] [--samples N]
                       [--method auto|grid|mesh] [--resolution N]
-                      [--propagator cn|chebyshev|krylov|exact]
+                      [--propagator auto|cn|chebyshev|krylov|exact] [--tolerance TOL]
                       [--snapshots K] [--hbar H] [--mass M] [--json] [--out FILE.npz]
-                      [--plot FILE.png] [--movie FILE.gif|FILE.mp4] [--quiet]
+                      [--save-states] [--plot FILE.png] [--movie FILE.gif|FILE.mp4] [--quiet]
+
+The default propagator ``auto`` takes the cheapest at the target accuracy (--tolerance,
+default 1e-8: the state's relative error in the mass norm at every sample) by the cost
+model of :mod:`curvedspin.quantum.propagators` — Chebyshev, or the dense eigenbasis for long
+runs on small bundles — and Crank–Nicolson when --dt is given; the JSON records the one used
+(``propagator``), the one asked for (``propagator_requested``), its ``error_estimate`` and
+its predicted ``work``. A run whose predicted work exceeds CURVEDSPIN_WORK_LIMIT (default
+1e13 flops-equivalent) is refused before it starts. --save-states keeps ψ at every sample in
+the npz (key ``states``).
 
 With --mesh FILE (a triangle mesh: OBJ, OFF, PLY, STL) the centre is a point --at X Y Z in
 R³, projected onto the mesh, and the heading is measured from the tangent projection of −ẑ
@@ -31,7 +40,11 @@ import argparse
 import math
 from pathlib import Path
 
-from curvedspin.quantum.packet_evolution import KRYLOV_TOL, PROPAGATORS  # noqa: F401
+from curvedspin.quantum.packet_evolution import (  # noqa: F401
+    DEFAULT_PROPAGATOR,
+    KRYLOV_TOL,
+    PROPAGATORS,
+)
 
 from .common import (
     PLOT_FORMATS,
@@ -54,7 +67,7 @@ from .common import (
 )
 
 DEFAULT_SPIN = "0"   # eigs's is 1: a defaulted spin is named on stderr
-SPACE_ONLY_PROPAGATORS = ("auto", "bloch")
+SPACE_ONLY_PROPAGATORS = ("bloch",)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -99,17 +112,25 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "across the first coordinate, default 12)")
     p.add_argument("--propagator", default=None, choices=(*PROPAGATORS,
                                                           *SPACE_ONLY_PROPAGATORS),
-                   help="cn (Crank–Nicolson, the default), chebyshev (error 1e-12 per "
-                   "sample), krylov (shift-invert Krylov space of the packet, state "
-                   "converged to 1e-6: long runs on fine meshes), exact (surfaces of "
+                   help="auto (the default: the cheapest at --tolerance by a cost model, "
+                   "cn when --dt is given), cn (Crank–Nicolson, accuracy set by --dt), "
+                   "chebyshev (error 1e-12 per expansion), krylov (shift-invert Krylov space "
+                   "of the packet, state converged to 1e-6), exact (surfaces of "
                    "revolution: azimuthal-block eigenbasis); 3D grid: auto (the default: "
                    "bloch where the grid is translation invariant, else cn), bloch (exact "
                    "in time, block by block), cn, chebyshev, krylov")
+    p.add_argument("--tolerance", type=real_number, default=None,
+                   help="the propagator's target accuracy: the state's relative error in "
+                   "the mass norm at every sample (auto, chebyshev, krylov; default 1e-8 "
+                   "for auto; from 1e-14 to below 1)")
     add_spin_structure_argument(p)
     add_units_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
     p.add_argument("--out", type=Path, help="write t, centroid_xyz, norm, energy, snapshots "
                    "(.npz)")
+    p.add_argument("--save-states", action="store_true",
+                   help="with --out: keep ψ at every sample (npz key states, one row per "
+                   "sample, the node order and normalisation of density and xyz)")
     p.add_argument("--plot", type=Path, help="density on the surface with the centroid path")
     p.add_argument("--movie", type=Path, help="animate |ψ|² (.gif, or .mp4 with ffmpeg)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -157,6 +178,31 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.resolution is not None and args.resolution < 1:
         raise UsageError(f"--resolution must be positive, got {args.resolution}")
     check_times(args.t_end, args.dt, args.samples)
+    _check_tolerance_flags(args)
+
+
+def _check_tolerance_flags(args: argparse.Namespace) -> None:
+    """--tolerance: a usable number, and for a propagator that takes one; --save-states
+    needs --out."""
+    from curvedspin.classical.errors import InputError
+    from curvedspin.quantum.propagators import check_tolerance
+
+    if args.save_states and args.out is None:
+        raise UsageError("--save-states keeps the states in the --out file: give --out")
+    if args.tolerance is None:
+        return
+    try:
+        check_tolerance(args.tolerance)
+    except InputError:
+        raise UsageError(f"--tolerance {args.tolerance:g}: must be from 1e-14 to below 1 "
+                         "(the state's relative error in the mass norm)") from None
+    if args.propagator in ("cn", "exact"):
+        raise UsageError(f"--tolerance is not used by --propagator {args.propagator} "
+                         + ("(its accuracy follows --dt)" if args.propagator == "cn" else
+                            "(exact to rounding)"))
+    if args.dt is not None:
+        raise UsageError("give --tolerance or --dt, not both: --dt is the Crank–Nicolson "
+                         "step")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -182,7 +228,7 @@ def run(args: argparse.Namespace) -> int:
     if args.propagator in SPACE_ONLY_PROPAGATORS:
         raise UsageError(f"--propagator {args.propagator} is for 3D spaces (--space)")
     if args.propagator is None:
-        args.propagator = "cn"
+        args.propagator = DEFAULT_PROPAGATOR
     _check_args(args)
     fields = fields_from_args(args)
     spin_defaulted = take_default_spin(args, DEFAULT_SPIN)
@@ -196,7 +242,8 @@ def run(args: argparse.Namespace) -> int:
                                resolution=args.resolution, propagator=args.propagator,
                                spin_structure=args.spin_structure, hbar=args.hbar,
                                mass=args.mass, progress=report, fields=fields,
-                               mesh_operator=args.mesh_operator)
+                               mesh_operator=args.mesh_operator, tolerance=args.tolerance,
+                               save_states=args.save_states)
     data = result.arrays()
     if args.out is not None:
         result.save(args.out)
@@ -229,6 +276,9 @@ def run_space(args: argparse.Namespace) -> int:
                          "use --method spectral (exact), or --propagator bloch on the grid")
     if args.movie is not None:
         raise UsageError("--movie is for surfaces; on a 3D space use --out or --plot")
+    for flag, value in (("--tolerance", args.tolerance), ("--save-states", args.save_states)):
+        if value not in (None, False):
+            raise UsageError(f"{flag} is for surfaces; not yet for a 3D space (--space)")
     if args.heading != 0.0 or args.wavenumber != 0.0:
         raise UsageError("on a 3D space the packet's motion is --wavevector K1 K2 K3, not "
                          "--heading/--wavenumber")
@@ -298,7 +348,9 @@ def _table(s: dict) -> str:
         f"{s['surface']}, spin s = {s['spin']}, {s['method']} ({s['dof']} unknowns), "
         f"propagator {s['propagator']}" + (f", dt = {s['dt']:.3g}" if s["dt"] else ""),
         f"t = 0 … {s['t_end']:g} ({s['samples']} samples)   ⟨H⟩ = {s['energy']:.8g}",
-        f"norm drift {s['norm_drift']:.2e}   energy drift (relative) {s['energy_drift']:.2e}",
+        f"norm drift {s['norm_drift']:.2e}   energy drift (relative) {s['energy_drift']:.2e}"
+        + (f"   error estimate {s['error_estimate']:.1e}"
+           if s.get("error_estimate") is not None else ""),
         f"final centroid ({c})",
         f"setup {s['timings']['setup_s']:.2f} s   evolve {s['timings']['evolve_s']:.2f} s"])
 

@@ -12,7 +12,8 @@ BASE = ["evolve", "--at", "1.2", "0.5", "--heading", "0.3", "--wavenumber", "3",
         "--width", "0.3", "--t-end", "0.5", "--samples", "6", "--quiet"]
 SUMMARY_KEYS = {"surface", "params", "spin", "method", "propagator", "resolution", "dof",
                 "t_end", "samples", "dt", "norm_drift", "energy_drift", "energy",
-                "final_centroid", "final_centroid_surface", "timings"}
+                "final_centroid", "final_centroid_surface", "timings",
+                "propagator_requested", "tolerance", "error_estimate", "work"}
 
 
 def test_registered_after_eigs():
@@ -26,8 +27,14 @@ def test_json_and_npz(tmp_path, capsys):
     captured = capsys.readouterr()
     summary = json.loads(captured.out)
     assert SUMMARY_KEYS <= set(summary)
-    assert summary["method"] == "grid" and summary["propagator"] == "cn"
-    assert summary["norm_drift"] < 1e-12 and summary["energy_drift"] < 1e-12
+    # the default: auto, which ran Chebyshev at its 1e-8 target; the norm of a state off by
+    # δ is off by at most 2δ + δ², and the energy's relative drift by as much again
+    assert summary["method"] == "grid" and summary["propagator"] == "chebyshev"
+    assert summary["propagator_requested"] == "auto" and summary["tolerance"] == 1e-8
+    est = summary["error_estimate"]
+    assert 0 < est <= 1e-8
+    assert summary["norm_drift"] <= 2 * est + 1e-12
+    assert summary["work"]["kind"] == "products" and summary["work"]["done"] > 0
     assert {"setup_s", "evolve_s", "total_s"} <= set(summary["timings"])
     d = np.load(out)
     for key in ("t", "centroid_xyz", "norm", "energy", "density", "snapshot_t", "xyz"):
@@ -36,6 +43,92 @@ def test_json_and_npz(tmp_path, capsys):
     assert d["centroid_xyz"].shape == (6, 3)
     assert d["density"].shape == (3, d["xyz"].shape[0])
     assert captured.err == ""
+
+
+def test_cn_as_before(capsys):
+    """--propagator cn: Crank–Nicolson at its old default step (a Cayley step: unitary and
+    energy-conserving to rounding), recorded as requested and used."""
+    assert main([*BASE, "--resolution", "32", "--spin", "1", "--json",
+                 "--propagator", "cn"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["propagator"] == summary["propagator_requested"] == "cn"
+    assert summary["norm_drift"] < 1e-12 and summary["energy_drift"] < 1e-12
+    assert summary["tolerance"] is None and summary["dt"] > 0
+
+
+def test_save_states_round_trip(tmp_path, capsys):
+    """--save-states: one row per sample, in the node order and normalisation of density
+    (|ψ|² per node) and xyz, and Σ M|ψ|² (recomputed from the bundle) is the recorded norm."""
+    from curvedspin.classical.surfaces import sphere
+    from curvedspin.quantum.discretisations import grid_bundle
+
+    out = tmp_path / "s.npz"
+    assert main([*BASE, "--resolution", "16", "--spin", "1", "--snapshots", "3",
+                 "--save-states", "--tolerance", "1e-10", "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    d = np.load(out)
+    states = d["states"]
+    assert states.shape == (6, d["xyz"].shape[0]) and states.dtype == complex
+    snap = [int(np.argmin(abs(d["t"] - t))) for t in d["snapshot_t"]]
+    assert np.array_equal(abs(states[snap]) ** 2, d["density"])
+    b = grid_bundle(sphere(1.0), 16)
+    mass = b.mass if b.dirichlet is None else b.mass[~b.dirichlet]
+    assert np.allclose((abs(states) ** 2) @ mass, d["norm"], rtol=0, atol=1e-14)
+    assert summary["error_estimate"] <= 1e-10
+
+
+def test_save_states_memory_is_refused_before_work(tmp_path, capsys, monkeypatch):
+    """2,000 samples × 8,192 unknowns × 16 bytes = 262 MB of states against a 100 MB limit:
+    one line with the numbers, no file."""
+    monkeypatch.setenv("CURVEDSPIN_MEMORY_LIMIT", "1e8")
+    out = tmp_path / "never.npz"
+    argv = [*BASE[:-3], "--samples", "2000", "--quiet", "--resolution", "64",
+            "--save-states", "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "saved states" in err and "GiB" in err
+    assert not out.exists()
+
+
+def test_predicted_work_is_refused_in_under_a_second(tmp_path, capsys, monkeypatch):
+    """A run whose predicted products exceed CURVEDSPIN_WORK_LIMIT: refused with the
+    numbers and what to lower, before the propagation, in well under a second once the
+    modules are imported (measured 0.16-0.4 s on a loaded machine; a mesh file: a catalogue
+    surface spends its first seconds deriving its geometry in sympy)."""
+    import time
+
+    from curvedspin.quantum.discretisations.mesh import icosphere
+    from curvedspin.quantum.discretisations.meshfiles import write_mesh
+
+    obj, out = tmp_path / "ico.obj", tmp_path / "never.npz"
+    write_mesh(obj, icosphere(3))
+    monkeypatch.setenv("CURVEDSPIN_WORK_LIMIT", "1e9")
+    argv = ["evolve", "--mesh", str(obj), "--at", "1", "0", "0", "--wavenumber", "3",
+            "--width", "0.4", "--t-end", "1000", "--quiet", "--out", str(out)]
+    assert main(argv) == 2       # once for the imports (sympy's alone take ~1 s)
+    capsys.readouterr()
+    t0 = time.perf_counter()
+    assert main(argv) == 2
+    assert time.perf_counter() - t0 < 1.0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "CURVEDSPIN_WORK_LIMIT" in err and "--t-end" in err
+    assert "flops" in err and not out.exists()
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--tolerance", "0"], "--tolerance 0"),
+    (["--tolerance", "-1e-8"], "--tolerance"),
+    (["--tolerance", "nan"], "--tolerance"),
+    (["--tolerance", "1"], "--tolerance 1"),
+    (["--tolerance", "1e-20"], "1e-14"),
+    (["--tolerance", "1e-8", "--propagator", "cn"], "not used by --propagator cn"),
+    (["--tolerance", "1e-8", "--dt", "0.01"], "not both"),
+    (["--save-states"], "give --out"),
+])
+def test_tolerance_and_save_states_refusals(capsys, extra, message):
+    assert main([*BASE, "--resolution", "16", *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and "Traceback" not in err
 
 
 def test_chebyshev_on_a_mesh_text_report(capsys):

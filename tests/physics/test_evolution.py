@@ -306,12 +306,17 @@ def test_memory_does_not_grow_with_samples(S2):
 
 @pytest.mark.slow
 def test_memory_on_a_million_vertex_mesh(S2):
-    """10⁶ vertices (geodesic sphere of frequency 317: 1,004,892): a run with 9 samples keeps
-    the same traced peak as one with 3 (two snapshots each); storing the extra states would
-    add 6 × 16 MB. Measured: 230 MiB traced peak for both, 1.26 GiB maximum RSS in all."""
+    """10⁶ vertices (geodesic sphere of frequency 317: 1,004,892): a run with 65 samples
+    keeps the same traced peak as one with 17 (two snapshots each); storing the extra states
+    would add 48 × 16 MB. Chebyshev's blocked outputs hold up to 16 states (CHEBYSHEV_BLOCK,
+    counted by the memory estimate) whatever the number of samples, and the cost model may
+    block the two runs differently (measured: 4.5 states apart), so the bound is those 16
+    and 2 more — still far below the 48 that storing the states would add. Measured before
+    blocking: 230 MiB traced peak, 1.26 GiB maximum RSS in all."""
     import tracemalloc
 
     from curvedspin.quantum.discretisations.mesh import geodesic_sphere, mesh_bundle
+    from curvedspin.quantum.packet_evolution import CHEBYSHEV_BLOCK
 
     b = mesh_bundle(geodesic_sphere(317))
     assert b.n_nodes > 10**6
@@ -319,7 +324,7 @@ def test_memory_on_a_million_vertex_mesh(S2):
     psi = gaussian_packet(b, S2, 1, (1.2, 0.5), 0.3, 10.0, 0.1)
     ch = Chebyshev(H, M)
     peaks = []
-    for samples in (3, 9):
+    for samples in (17, 65):
         rec = Recorder(b, H, M, 1, snapshot_indices=(0, samples - 1))
         tracemalloc.start()
         ch.run(psi, check_times(2e-5, None, samples), rec.record)
@@ -327,4 +332,4 @@ def test_memory_on_a_million_vertex_mesh(S2):
         tracemalloc.stop()
         assert len(rec.snapshots) == 2 and not rec.states
         assert rec.arrays()["t"].shape == (samples,)
-    assert peaks[1] - peaks[0] < 2 * psi.nbytes
+    assert peaks[1] - peaks[0] < (CHEBYSHEV_BLOCK + 2) * psi.nbytes
