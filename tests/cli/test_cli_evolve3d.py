@@ -133,5 +133,5 @@ def test_space_naming_a_surface_runs_the_surface(capsys):
                        "--wavenumber", "2", "--width", "0.4", "--t-end", "0.1", "--samples",
                        "2", "--resolution", "16", "--json", "--quiet")
     obj = json.loads(out)
-    assert code == 0 and obj["surface"] == "sphere" and obj["propagator"] == "cn"
-    assert "dimension" not in obj
+    assert code == 0 and obj["surface"] == "sphere"
+    assert obj["propagator_requested"] == "auto" and "dimension" not in obj
