@@ -6,7 +6,8 @@ the command-line names to a :class:`SurfaceSpec`; :func:`make_surface` validates
 parameters (numbers or safe formulas, see :mod:`curvedspin.classical.formula`) and builds the
 manifold.
 
-The surfaces of revolution with closed forms (sphere, spheroid, torus) also have a numeric
+The surfaces of revolution with closed forms (sphere, spheroid, torus, capped cone — the last
+in :mod:`.capped_cone`, with its walls) also have a numeric
 :class:`~curvedspin.classical.revolution.RevolutionProfile` (``SurfaceSpec.profile``,
 :func:`surface_profile`): the same ρ(t), √g_tt(t), ω_φ(t) as their Manifold, written out in
 numpy, which is all the spectral axisymmetric solver needs. Importing this module, resolving
@@ -23,21 +24,20 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .errors import InputError
+from .capped_cone import CappedCone, capped_cone, capped_cone_profile
 from .revolution import RevolutionProfile
+from .surface_checks import SurfaceError
+from .surface_checks import positive as _positive
 
 if TYPE_CHECKING:
     import sympy as sp
 
     from .geometry import Manifold
 
-__all__ = ["sphere", "spheroid", "torus", "revolution", "graph", "SurfaceSpec", "SURFACES",
-           "make_surface", "resolve_params", "surface_profile", "sphere_profile",
-           "spheroid_profile", "torus_profile", "SurfaceError"]
-
-
-class SurfaceError(InputError):
-    """An unknown surface or an invalid parameter (one-line message)."""
+__all__ = ["sphere", "spheroid", "torus", "revolution", "graph", "capped_cone", "SurfaceSpec",
+           "SURFACES", "make_surface", "resolve_params", "surface_profile", "sphere_profile",
+           "spheroid_profile", "torus_profile", "capped_cone_profile", "CappedCone",
+           "SurfaceError"]
 
 
 def _number(x: float) -> sp.Expr:
@@ -46,11 +46,6 @@ def _number(x: float) -> sp.Expr:
 
     x = float(x)
     return sp.Integer(int(x)) if x.is_integer() else sp.Float(x)
-
-
-def _positive(name: str, value: float) -> None:
-    if not (math.isfinite(value) and value > 0):
-        raise SurfaceError(f"{name} must be a positive number, got {value}")
 
 
 def _check_torus(R: float, r: float) -> None:
@@ -310,6 +305,12 @@ SURFACES: dict[str, SurfaceSpec] = {
     "revolution": SurfaceSpec(revolution, ("t", "phi"),
                               {"rho": "sin(t)", "z": "cos(t)", "tmin": 0.0, "tmax": math.pi},
                               "X = (rho(t) cosφ, rho(t) sinφ, z(t)), t in (tmin, tmax)"),
+    "capped_cone": SurfaceSpec(capped_cone, ("t", "phi"),
+                               {"a": 1.0, "alpha": math.asin(0.75), "r_outer": 4.0,
+                                "r_inner": 0.0},
+                               "spherical cap (radius a) joined C¹ to a cone of half-angle "
+                               "alpha, walls at apex distances r_inner (0: none) and r_outer",
+                               capped_cone_profile),
     "graph": SurfaceSpec(graph, ("x", "y"), {"h": "0.2*sin(x)*cos(y)", "Lx": 2 * math.pi,
                                              "Ly": 2 * math.pi},
                          "periodic height field z = h(x, y) over [0, Lx) x [0, Ly)"),

@@ -11,6 +11,8 @@ from fractions import Fraction
 
 import numpy as np
 
+from curvedspin.classical.revolution import RevolutionProfile
+
 __all__ = ["AxisymExact"]
 
 
@@ -25,6 +27,12 @@ class AxisymExact:
     a_mn by e^{−iE_mn t/ħ}: exact to the accuracy of the block spectra (≲ 1e-13 relative on
     the catalogue surfaces), at any time. ``projection_loss`` = 1 − Σ|a|²/∫|ψ|² measures how
     much of ψ the blocks |m| ≤ m_max, n basis functions, do not capture.
+
+    Surfaces with boundary (a profile whose ends are walls, :mod:`.discretisations.axisym_elements`:
+    Dirichlet or Neumann, e.g. the capped cone) work alike: the block functions carry the wall
+    conditions, and on a profile with breaks (spectral elements) the t samples are Gauss
+    nodes on each element: n_t on each if given, else 2n_k + 2m_max + 64 on an element of
+    n_k polynomials. ``manifold`` may be a Manifold or a numeric RevolutionProfile.
 
     ``spin_structure`` (torus-like surfaces, half-integer s) is passed to
     :func:`axisym_spectrum`. For half-integer m the block functions are antiperiodic in φ
@@ -58,6 +66,7 @@ class AxisymExact:
                  prune: float = 0.0, fields=None, gauge: str = "north",
                  packet_centre=None) -> None:
         from .discretisations.axisym import axisym_spectrum
+        from .discretisations.axisym_basis import gauss_legendre
 
         self.manifold, self.hbar = manifold, float(hbar)
         self.pruned_weight = 0.0
@@ -67,6 +76,7 @@ class AxisymExact:
                                                fields=fields, gauge=gauge)
         self.ms = sorted(spec.blocks)
         (t0, t1), _ = manifold.domain
+        n_t_given = bool(n_t)
         n_t = n_t or 2 * resolution + 2 * int(m_max) + 64
         n_phi = n_phi or 2 * (2 * int(m_max) + 32)
         if manifold.periodic[0]:
@@ -75,12 +85,30 @@ class AxisymExact:
             self.t = tc - 0.5 * L + L * np.arange(n_t) / n_t
             wt = np.full(n_t, L / n_t)
         else:
-            x, w = np.polynomial.legendre.leggauss(n_t)
-            self.t = t0 + 0.5 * (t1 - t0) * (x + 1)
-            wt = 0.5 * (t1 - t0) * w
+            # n_t Gauss nodes on each spectral element (one without breaks): across a joint
+            # where ρ'' jumps one Gauss rule would converge only algebraically
+            breaks = spec.profile.breaks
+            edges = np.array([t0, *breaks, t1])
+            if not breaks:
+                x, w = np.polynomial.legendre.leggauss(n_t)
+                self.t, wt = t0 + 0.5 * (t1 - t0) * (x + 1), 0.5 * (t1 - t0) * w
+            else:
+                # by default as many nodes per element as its polynomials need (the basis
+                # gives a short element fewer, .axisym_elements)
+                sizes = ([n_t] * (len(edges) - 1) if n_t_given else
+                         [2 * nk + 2 * int(m_max) + 64 for nk in spec._basis.n_k])
+                ts, ws = [], []
+                for lo, hi, nk in zip(edges[:-1], edges[1:], sizes, strict=True):
+                    x, w = gauss_legendre(nk)
+                    ts.append(lo + 0.5 * (hi - lo) * (x + 1))
+                    ws.append(0.5 * (hi - lo) * w)
+                self.t, wt = np.concatenate(ts), np.concatenate(ws)
         self.phi = float(phi_center) - math.pi + 2 * math.pi * np.arange(n_phi) / n_phi
         T, P = np.meshgrid(self.t, self.phi, indexing="ij")
-        vol = np.asarray(manifold.volume_element_at(self.t, np.zeros_like(self.t)), float)
+        if isinstance(manifold, RevolutionProfile):
+            vol = manifold.volume_element_at(self.t)
+        else:
+            vol = np.asarray(manifold.volume_element_at(self.t, np.zeros_like(self.t)), float)
         self._wt = wt * vol * np.ones_like(self.t)                  # ρ√g_tt dt weights
         self.weights = self._wt[:, None] * np.full((1, n_phi), 2 * math.pi / n_phi)
         self.xyz = manifold.embed(T, P)                                   # (n_t, n_phi, 3)
@@ -90,7 +118,9 @@ class AxisymExact:
             psi0 = self._to_gauge(psi0, T, P, packet_centre, fields, hbar)
         self._phase = np.exp(-1j * np.outer(np.array([float(m) for m in self.ms]), self.phi))
         tw, sign = self._chart_t(self.t, spin_structure)
-        self.F = {m: sign[:, None] * spec.block_functions(float(m), tw) for m in self.ms}
+        self.F = {m: sign[:, None] * f for m, f in
+                  zip(self.ms, spec.block_functions_many([float(m) for m in self.ms], tw),
+                      strict=True)}
         self.E = {m: spec.blocks[m][0] for m in self.ms}
         self.a = self._project(psi0)
         total = float(np.sum(self.weights * np.abs(psi0) ** 2))
@@ -163,7 +193,11 @@ class AxisymExact:
     def _project(self, psi: np.ndarray) -> dict:
         n_phi = len(self.phi)
         g = (math.sqrt(2 * math.pi) / n_phi) * (psi @ self._phase.T)        # (n_t, n_m)
-        return {m: self.F[m].conj().T @ (self._wt * g[:, i]) for i, m in enumerate(self.ms)}
+        wg = self._wt[:, None] * g
+        # real block functions: two real products instead of a complex copy of each F
+        return {m: (self.F[m].T @ wg[:, i].real + 1j * (self.F[m].T @ wg[:, i].imag))
+                if np.isrealobj(self.F[m]) else self.F[m].conj().T @ wg[:, i]
+                for i, m in enumerate(self.ms)}
 
     @staticmethod
     def norm(a: dict) -> float:

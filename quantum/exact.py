@@ -30,6 +30,9 @@ On the flat torus Lx × Ly with N flux quanta, B = 2πħN/(q Lx Ly) and the leve
 Landau levels ħω_c(n + ½), ω_c = |qB|/m = 2πħ|N|/(m Lx Ly), each |N|-fold, whatever the spin
 and spin structure (ω = 0; a twist of the boundary conditions only moves the magnetic
 translations).
+
+Surfaces with boundary (the flat annulus of a cone, the hemisphere, the whole capped cone by
+shooting) have their references in :mod:`curvedspin.quantum.exact_boundary`.
 """
 
 from __future__ import annotations

@@ -30,13 +30,17 @@ above E_k and no level below it is missed. The minimum is taken over 4096 sample
 profile; the 1 % discount covers the sampling error (relative O(10⁻⁶) for smooth profiles).
 With fields, sω_φ is σ and B(m) = (ħ²/2m)(min_t [(m − σ)²/ρ² + W − W_low] + W_low), W_low a
 lower bound of W (its sampled minimum less 10⁻³ of its range): still monotone outward for
-|m| > max|σ|, and the 1 % discount applies to the nonnegative joint minimum.
+|m| > max|σ|, and the 1 % discount applies to the nonnegative joint minimum. Walls do not
+change the argument: with a Dirichlet or a Neumann wall the kinetic form ∫|f'|²/g_tt is still
+≥ 0 (the Neumann condition is the weak form's natural one, no boundary term), so B(m) bounds
+block m's levels there too; on the capped cone's flat part (m − sω_φ)²/ρ² = ν²/r², which
+the samples see up to the outer wall.
 
 **Geometry.** The solver reads the surface only through a
 :class:`~curvedspin.classical.revolution.RevolutionProfile` (ρ, √g_tt, ω_φ as functions of t):
 given a Manifold, it checks that the chart is one of revolution and evaluates the profile from its
 lambdified metric and connection (:func:`.axisym_basis.revolution_profile`); the catalogue's
-sphere, spheroid and torus give closed forms directly
+sphere, spheroid, torus and capped cone give closed forms directly
 (:func:`curvedspin.classical.surfaces.surface_profile`), which needs no sympy at all.
 
 
@@ -44,7 +48,12 @@ sphere, spheroid and torus give closed forms directly
 solve is repeated with n doubled while an eigenvector of the k lowest levels keeps a
 coefficient tail (the norm of its last n/8 coefficients) above 10⁻⁸ (eigenvalue errors go like
 the tail squared: ≲ 10⁻¹⁴), up to n = 768. The catalogue surfaces converge at n = 48
-(tests: doubling changes the 40 lowest levels by < 10⁻¹⁰ relative; measured ≲ 10⁻¹⁴).
+(tests: doubling changes the 40 lowest levels by < 10⁻¹⁰ relative; measured ≲ 10⁻¹⁴). On a
+profile with breaks n is the number of polynomials on the longest element (a shorter one gets
+proportionally fewer, :mod:`.axisym_elements`), and the tail is taken per element. The capped
+cone out to r = 4 converges at n = 16 already (the 40 lowest levels change by < 10⁻¹³ relative
+up to n = 192, measured); one polynomial across its joint instead stalls at 10⁻⁵–10⁻⁹
+(measured, n = 16 … 96): the reason for the elements.
 """
 
 from __future__ import annotations
@@ -73,7 +82,6 @@ from .axisym_basis import (
     _lower_bound,
     _m_offset,
     _make_basis,
-    _PoleBasis,
     _Profile,
     allowed_m,
     block_lower_bound,
@@ -81,6 +89,7 @@ from .axisym_basis import (
     is_axisymmetric,
 )
 from .axisym_basis import revolution_profile as revolution_profile
+from .axisym_elements import PolynomialBasis
 from .axisym_fields import GAUGES, FieldCoupling, make_coupling
 
 if TYPE_CHECKING:
@@ -110,10 +119,12 @@ class AxisymSpectrum:
     eigenvalues : (k,) sorted energies.
     m : (k,) the azimuthal number of each level (ψ_n ∝ e^{i m φ}).
     index : (k,) the position of each level inside its block.
-    blocks : m → (block eigenvalues (n,), coefficients (n, n)), every block computed; column j
+    blocks : m → (block eigenvalues (N,), coefficients (N, N)), every block computed, N the
+        basis size (n, or with spectral elements their polynomials and vertices); column j
         is the j-th eigenfunction's coefficients in the block's basis, normalised so that
         ∫ |f|² ρ√g_tt dt = 1 (ψ = f e^{imφ}/√(2π) then has unit norm: ``evaluate``).
-    resolution : basis functions per block (n).
+    resolution : basis functions per block (n; with spectral elements, polynomials on the
+        longest element).
     tail : the largest coefficient tail of the k returned eigenvectors (convergence gauge).
     info : what was used: ``fields`` (:meth:`Fields.to_dict`) and ``gauge``, and with a
         magnetic field ``flux_quanta`` (q∮B dA/2πħ) and ``pole_charges`` (σ at the ends).
@@ -131,7 +142,7 @@ class AxisymSpectrum:
     mass: float
     tail: float
     m_max: float
-    _basis: _PoleBasis | _FourierBasis = field(repr=False)
+    _basis: PolynomialBasis | _FourierBasis = field(repr=False)
     info: dict = field(default_factory=dict)
     charge_potential: Callable[[np.ndarray], np.ndarray] | None = field(default=None,
                                                                        repr=False)
@@ -152,6 +163,22 @@ class AxisymSpectrum:
             raise AxisymError(f"block m = {m} was not computed")
         F, _ = self._basis.values(key, self._basis.to_x(np.ravel(t)))
         return F @ self.blocks[key][1]
+
+    def block_functions_many(self, ms: list[float], t: np.ndarray) -> list[np.ndarray]:
+        """``block_functions`` of several blocks at the same t, their bases evaluated
+        together in batches of bounded size."""
+        keys = [Fraction(m).limit_denominator(2) for m in ms]
+        missing = [k for k in keys if k not in self.blocks]
+        if missing:
+            raise AxisymError(f"block m = {missing[0]} was not computed")
+        x = self._basis.to_x(np.ravel(t))
+        size = max(1, _BATCH_ELEMENTS // (self._basis.size * max(len(x), 1)))
+        out = []
+        for i in range(0, len(keys), size):
+            chunk = keys[i:i + size]
+            out += [F @ self.blocks[key][1] for key, (F, _) in
+                    zip(chunk, self._basis.values_many(chunk, x), strict=True)]
+        return out
 
     def evaluate(self, t: np.ndarray, phi: np.ndarray) -> np.ndarray:
         """ψ_n(t, φ) = f_n(t) e^{imφ}/√(2π) at the points, shape (npoints, k).
@@ -192,21 +219,21 @@ class AxisymSpectrum:
         block with levels; the bases of several blocks are evaluated together, in batches of
         bounded size."""
         keys = sorted(set(Fraction(v).limit_denominator(2) for v in self.m))
-        size = max(1, _BATCH_ELEMENTS // (self.resolution * max(len(x), 1)))
+        size = max(1, _BATCH_ELEMENTS // (self._basis.size * max(len(x), 1)))
         for i in range(0, len(keys), size):
             chunk = keys[i:i + size]
             for key, (F, _) in zip(chunk, self._basis.values_many(chunk, x), strict=True):
                 yield key, np.flatnonzero(self.m == float(key)), F
 
 
-def _solve_blocks(basis: _PoleBasis | _FourierBasis, ms: list[Fraction],
+def _solve_blocks(basis: PolynomialBasis | _FourierBasis, ms: list[Fraction],
                   shift: Callable[[Fraction], float]) -> list[tuple[np.ndarray, np.ndarray]]:
     """Eigenvalues (ascending) and M-orthonormal coefficient vectors of the blocks ms, their
     bases evaluated in batches (at n = 48 the cost of a block's basis is mostly the
     recurrence's Python-level steps, which a batch shares)."""
     if not ms:
         return []
-    size = max(1, _BATCH_ELEMENTS // (basis.n * max(basis.quadrature_size(m) for m in ms)))
+    size = max(1, _BATCH_ELEMENTS // (basis.size * max(basis.quadrature_nodes(m) for m in ms)))
     out = []
     for i in range(0, len(ms), size):
         chunk = ms[i:i + size]
@@ -235,11 +262,13 @@ def _block_eigenpairs(K: np.ndarray, V: np.ndarray, M: np.ndarray, shift: float
     return 1.0 / mu - shift, c
 
 
-def _tail(c: np.ndarray) -> np.ndarray:
-    """Norm of the last n/8 (≥ 2) coefficients of each column, relative to the column."""
-    n = c.shape[0]
-    q = max(2, n // 8)
-    return np.linalg.norm(c[-q:], axis=0) / np.linalg.norm(c, axis=0)
+def _tail(c: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+    """Norm of the coefficients ``rows`` of each column (default the last n/8, ≥ 2: the
+    highest degrees of a one-element basis), relative to the column."""
+    if rows is None:
+        n = c.shape[0]
+        rows = np.arange(n - max(2, n // 8), n)
+    return np.linalg.norm(c[rows], axis=0) / np.linalg.norm(c, axis=0)
 
 
 def axisym_spectrum(manifold: Surface, spin: str | float | Fraction, k: int, *,
@@ -353,7 +382,8 @@ def _solve(profile: _Profile, s: Fraction, k: int, n: int, spin_structure: str,
     alli = np.concatenate([np.arange(len(blocks[m][0])) for m in keys])
     order = np.argsort(allw, kind="stable")[:k]
     scale = hbar**2 / (2 * mass)
-    tails = [float(np.max(_tail(blocks[m][1][:, alli[order][allm[order] == float(m)]])))
+    rows = basis.tail_rows()
+    tails = [float(np.max(_tail(blocks[m][1][:, alli[order][allm[order] == float(m)]], rows)))
              for m in keys if np.any(allm[order] == float(m))]
     scaled = {m: (scale * w, c) for m, (w, c) in blocks.items()}
     return AxisymSpectrum(

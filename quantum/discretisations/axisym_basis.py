@@ -4,8 +4,9 @@ The solver (:mod:`.axisym`, whose docstring states the method) reduces Ĥ on a s
 revolution, metric g = g_tt(t) dt² + ρ(t)² dφ², frame e_1 = ∂_t/√g_tt, e_2 = ∂_φ/ρ and
 connection ω = ω_φ(t) dφ (ω_φ = −ρ'/√g_tt), to one 1D problem per azimuthal number m,
 ψ = f(t)e^{imφ}. This module holds everything about a single block: the checked profile
-(:class:`_Profile`), which m exist, the Galerkin bases (:class:`_PoleBasis`,
-:class:`_FourierBasis`), the quadrature, the block matrices (:func:`block_matrices`) and the
+(:class:`_Profile`), which m exist, the Galerkin bases (the polynomial basis of
+:mod:`.axisym_elements` for poles, walls and spectral elements, and :class:`_FourierBasis`),
+the quadrature, the block matrices (:func:`block_matrices`) and the
 lower bound B(m) of a block's levels (:func:`block_lower_bound`).
 
 **Which m.** The frame winds once round a pole (ω_φ → ∓1 at the first/last end), so for
@@ -17,7 +18,12 @@ t-letter 'a' → f(t + L) = −f(t). "pp" (the default) is the structure trivial
 (e_t, e_φ), the torus's non-bounding "Lie group" structure; relative to a constant frame of R³
 this frame turns once round each generator of an embedded torus, so the structure induced by
 the embedding (restricting the spinors of R³) is "aa". The choice matters only for
-half-integer s: integer s (a line bundle, not a spinor) requires "pp".
+half-integer s: integer s (a line bundle, not a spinor) requires "pp". A surface with walls
+(a cap or a hemisphere cut off by a wall, an annulus, a truncated cone: ends declared by the
+:class:`~curvedspin.classical.revolution.RevolutionProfile`) takes m ∈ s + ℤ too, in the frame
+(e_t, e_φ): the spin structure that extends over a cap, the one of the closed surface it is cut
+from (on the cone's annulus this is what makes the curvature flux of the cap felt as an
+Aharonov–Bohm phase, :mod:`curvedspin.quantum.exact_boundary`).
 
 **Basis (poles).** Near a pole f ∼ r^{|m_eff|}·(analytic), m_eff = m − sω_φ(pole): m + s at
 the first end, m − s at the last (integers, since m ∈ s + ℤ; a magnetic field adds its pole
@@ -35,6 +41,12 @@ so Gauss–Legendre quadrature with 2n + a + b + 32 nodes converges geometricall
 sphere the eigenfunctions are (1 − cosθ)^{b/2}(1 + cosθ)^{a/2}·P^{(b,a)}_n(cosθ), entire in θ
 after the weight is divided out, and the blocks give l(l + 1) − s² to rounding (tests).
 
+**Basis (walls, elements).** A Dirichlet wall contributes the factor (1 ∓ x) with Jacobi weight
+exponent 2 (the measure has no zero at a wall), a Neumann wall no factor and exponent 0; a
+profile with ``breaks`` (only C¹ there) is cut into spectral elements joined C⁰ by vertex
+functions (:mod:`.axisym_elements`, which derives all of this). With one element and two poles
+the basis is exactly the one above.
+
 **Basis (periodic t).** A real Fourier basis cos kτ, sin kτ, τ = 2π(t − t_0)/L, k ∈ ℤ≥0
 ('p') or k ∈ ℤ≥0 + ½ ('a'), with the trapezoid rule (spectral for periodic analytic data).
 
@@ -42,7 +54,7 @@ after the weight is divided out, and the blocks give l(l + 1) − s² to roundin
 :class:`~curvedspin.classical.revolution.RevolutionProfile` (ρ, √g_tt, ω_φ as functions of t):
 given a Manifold, :func:`revolution_profile` checks that the chart is one of revolution and
 evaluates the profile from its lambdified metric and connection; the catalogue's sphere,
-spheroid and torus give closed forms directly
+spheroid, torus and capped cone give closed forms directly
 (:func:`curvedspin.classical.surfaces.surface_profile`), which needs no sympy at all.
 """
 
@@ -55,10 +67,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from curvedspin.classical.errors import InputError
 from curvedspin.classical.revolution import RevolutionProfile
 
 from ..spin import is_half_integer, parse_spin
+from .axisym_elements import AxisymError, PolynomialBasis, assemble, jacobi_orthonormal
 
 if TYPE_CHECKING:
     from curvedspin.classical.geometry import Manifold
@@ -66,16 +78,12 @@ if TYPE_CHECKING:
     Surface = Manifold | RevolutionProfile
 
 __all__ = ["AxisymError", "SPIN_STRUCTURES", "is_axisymmetric", "revolution_profile",
-           "allowed_m", "block_lower_bound", "block_matrices"]
+           "allowed_m", "block_lower_bound", "block_matrices", "gauss_legendre"]
 
 SPIN_STRUCTURES = ("pp", "pa", "ap", "aa")
 _BOUND_SAMPLES = 4096
 _POLE_TOL = 1e-12       # g_φφ(end) / max g_φφ below this: the end is a pole (as in grid.py)
 _SYMMETRY_TOL = 1e-10   # relative φ-dependence / off-diagonal metric allowed
-
-
-class AxisymError(InputError):
-    """The axisymmetric solver cannot treat this input (one-line message)."""
 
 
 # ---------------------------------------------------------------------------- geometry
@@ -144,21 +152,36 @@ class _Profile:
         if not np.all(np.isfinite(g_mid)) or np.min(g_mid) <= 0:
             raise AxisymError("the profile radius ρ must be positive inside the chart")
         pole = [bool(abs(x) <= _POLE_TOL * scale) for x in g_end]
+        self.ends = surface.ends
         if self.periodic and any(pole):
             raise AxisymError("a periodic profile cannot have a pole (ρ = 0)")
-        if not self.periodic and not all(pole):
+        if not self.periodic and self.ends == ("pole", "pole") and not all(pole):
             where = "either end" if not any(pole) else "one end"
             raise AxisymError(f"the profile has a boundary at {where} (no pole, not periodic):"
-                              " only closed surfaces are supported by the axisymmetric solver")
+                              " only closed surfaces are supported by the axisymmetric solver"
+                              " unless the profile declares its walls (RevolutionProfile "
+                              "ends)")
+        for end, kind, is_pole in zip((self.t0, self.t1), self.ends, pole, strict=True):
+            if kind in ("dirichlet", "neumann") and is_pole:
+                raise AxisymError(f"a {kind} wall needs ρ > 0 at t = {end:.6g}, where ρ = 0 "
+                                  "(a pole)")
+            if kind == "pole" and not is_pole:
+                raise AxisymError(f"the end t = {end:.6g} is declared a pole but ρ > 0 there")
         if not self.periodic:
             # a smooth pole has ω_φ → −1 at the first end and +1 at the last (|ρ'| = √g_tt);
             # anything else is a cone point, where f ∼ r^{|m_eff|} would not hold
             eps = 1e-7 * self.L
             _, _, w = self.at(np.array([self.t0 + eps, self.t1 - eps]))
-            for end, val, want in ((self.t0, w[0], -1.0), (self.t1, w[1], 1.0)):
-                if not abs(val - want) < 1e-4:
+            for end, val, want, kind in ((self.t0, w[0], -1.0, self.ends[0]),
+                                         (self.t1, w[1], 1.0, self.ends[1])):
+                if kind == "pole" and not abs(val - want) < 1e-4:
                     raise AxisymError(f"the pole at t = {end:.6g} is not smooth (a cone "
                                       f"point: ω_φ → {val:.6g}, not {want:+.0f})")
+        if self.periodic and surface.breaks:
+            raise AxisymError("breaks (spectral elements) need a non-periodic profile")
+        # the element boundaries in x ∈ [−1, 1] (just the ends without breaks)
+        self.x_breaks = np.array([-1.0, *(2 * (b - self.t0) / self.L - 1
+                                          for b in surface.breaks), 1.0])
         # samples for the lower bound B(m) (interior points: the poles are excluded)
         ts = self.t0 + self.L * (np.arange(_BOUND_SAMPLES) + 0.5) / _BOUND_SAMPLES
         rho, sg, w = self.at(ts)
@@ -175,7 +198,14 @@ class _Profile:
         """Quadrature (x, t, weights in t) and (ρ, √g_tt, ω_φ) there: once per size."""
         key = (kind, nq)
         if key not in self._grids:
-            if kind == "legendre":
+            if kind == "legendre" and len(self.x_breaks) > 2:
+                # nq Gauss nodes on each spectral element (.axisym_elements)
+                xg, wg = gauss_legendre(nq)
+                lo, hi = self.x_breaks[:-1, None], self.x_breaks[1:, None]
+                x = (lo + 0.5 * (hi - lo) * (xg + 1.0)).ravel()
+                t = self.t0 + 0.5 * self.L * (x + 1.0)
+                wt = (0.25 * self.L * (hi - lo) * wg).ravel()
+            elif kind == "legendre":
                 x, w = _leggauss(nq)
                 t = self.t0 + 0.5 * self.L * (x + 1.0)
                 wt = 0.5 * self.L * w
@@ -185,6 +215,20 @@ class _Profile:
                 wt = np.full(nq, self.L / nq)
             self._grids[key] = (x, t, wt, *self.at(t))
         return self._grids[key]
+
+
+@lru_cache(maxsize=64)
+def gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The n-point Gauss–Legendre rule on [−1, 1] in O(n) (scipy's asymptotic nodes; numpy's
+    Golub–Welsch is O(n³), 0.2 s at n = 544, measured), read-only; both integrate analytic
+    integrands to ~1e-14 relative at n ≤ 1000 (measured). The spectral elements use it; the
+    one-element grids keep numpy's rule, their results unchanged to the bit."""
+    from scipy.special import roots_legendre
+
+    x, w = roots_legendre(n)
+    x.setflags(write=False)
+    w.setflags(write=False)
+    return x, w
 
 
 @lru_cache(maxsize=64)
@@ -219,129 +263,8 @@ class _Coupling:
 
 
 # ---------------------------------------------------------------------------- bases
-def _jacobi_orthonormal(n: int, alpha: float | np.ndarray, beta: float | np.ndarray,
-                        x: np.ndarray, derivative: bool = True
-                        ) -> tuple[np.ndarray, np.ndarray | None]:
-    """p_j(x), j < n, orthonormal for the weight (1 − x)^α (1 + x)^β on [−1, 1], and p_j'.
-
-    Three-term recurrence of the Jacobi matrix (stable upward in j), differentiated for p_j';
-    shape (n, len(x)). α and β may be arrays (one value per member of a batch): the shape is
-    then (batch, n, len(x)) and the batch shares each step's vector operations, which is what
-    the cost is at these sizes (a few μs per operation, whatever the length).
-    """
-    x = np.asarray(x, dtype=float).ravel()
-    scalar = np.ndim(alpha) == 0 and np.ndim(beta) == 0
-    alpha, beta = (np.atleast_1d(np.asarray(v, dtype=float)) for v in (alpha, beta))
-    alpha, beta = np.broadcast_arrays(alpha, beta)
-    ab = (alpha + beta)[:, None]
-    log_mu0 = np.array([(p + q + 1) * math.log(2.0) + math.lgamma(p + 1) + math.lgamma(q + 1)
-                        - math.lgamma(p + q + 2) for p, q in zip(alpha, beta, strict=True)])
-    al, be = alpha[:, None], beta[:, None]
-    j = np.arange(n + 1, dtype=float)
-    two = 2 * j + ab
-    with np.errstate(divide="ignore", invalid="ignore"):
-        diag = (be**2 - al**2) / (two * (two + 2))
-        off = np.sqrt(4 * j * (j + al) * (j + be) * (j + ab)
-                      / (two**2 * (two + 1) * (two - 1)))
-        inv = 1.0 / off          # inv[:, 0] = ∞ is never used
-    diag[:, 0] = (beta - alpha) / (alpha + beta + 2)
-    # columns (one coefficient per batch member and step), shaped to broadcast over x
-    diag, off, inv = (np.ascontiguousarray(c.T)[:, :, None] for c in (diag, off, inv))
-    batch = len(alpha)
-    P = np.empty((n, batch, x.size))
-    P[0] = np.exp(-0.5 * log_mu0)[:, None]
-    D = None
-    if derivative:
-        D = np.empty((n, batch, x.size))
-        D[0] = 0.0
-    for i in range(n - 1):
-        # x p_i = off_{i+1} p_{i+1} + diag_i p_i + off_i p_{i−1}
-        xi = x - diag[i]
-        nxt = xi * P[i]
-        if i:
-            nxt -= off[i] * P[i - 1]
-        np.multiply(nxt, inv[i + 1], out=P[i + 1])
-        if derivative:
-            nd = xi * D[i]
-            nd += P[i]
-            if i:
-                nd -= off[i] * D[i - 1]
-            np.multiply(nd, inv[i + 1], out=D[i + 1])
-    P = P.transpose(1, 0, 2)
-    D = D.transpose(1, 0, 2) if derivative else None
-    if scalar:
-        return P[0], (D[0] if derivative else None)
-    return P, D
-
-
-class _PoleBasis:
-    """f_j = (1 − x)^a (1 + x)^b p_j^{(2a+1, 2b+1)}(x), x = 2(t − t_0)/L − 1 (module doc)."""
-
-    def __init__(self, profile: _Profile, spin: Fraction, n: int,
-                 coupling: _Coupling | None = None) -> None:
-        self.profile, self.spin, self.n = profile, spin, n
-        self.coupling = _Coupling(profile, spin) if coupling is None else coupling
-
-    def exponents(self, m: Fraction) -> tuple[int, int]:
-        """(a, b) = (|m − σ(t_1)|, |m − σ(t_0)|): the regularity at the last / first pole
-        (|m − s|, |m + s| for the spin alone; a field adds its pole values of qA_φ/ħ)."""
-        first, last = self.coupling.pole_charges
-        a, b = abs(m - last), abs(m - first)
-        if a.denominator != 1 or b.denominator != 1:
-            raise AxisymError(f"m = {m} is not in s + ℤ (s = {self.spin})")
-        return int(a), int(b)
-
-    def quadrature_size(self, m: Fraction) -> int:
-        a, b = self.exponents(m)
-        nq = 2 * self.n + a + b + 32
-        return -(-nq // 32) * 32  # rounded up: neighbouring m share one geometry evaluation
-
-    def values(self, m: Fraction, x: np.ndarray, derivative: bool = False
-               ) -> tuple[np.ndarray, np.ndarray | None]:
-        """Basis values (and d/dt) at x ∈ [−1, 1]; shape (len(x), n)."""
-        return self.values_many([m], x, derivative)[0]
-
-    def values_many(self, ms: list[Fraction], x: np.ndarray, derivative: bool = False
-                    ) -> list[tuple[np.ndarray, np.ndarray | None]]:
-        """``values`` of several blocks at the same points, in one batched recurrence."""
-        exps = np.array([self.exponents(m) for m in ms], dtype=float).reshape(-1, 2)
-        a, b = exps[:, :1], exps[:, 1:]                          # (blocks, 1)
-        x = np.asarray(x, dtype=float).ravel()
-        P, D = _jacobi_orthonormal(self.n, 2 * a[:, 0] + 1, 2 * b[:, 0] + 1, x, derivative)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            # a = 0 or b = 0: no factor (also at x = ±1, where 0·log 0 would be NaN)
-            logw = (np.where(a > 0, a * np.log1p(-x), 0.0)
-                    + np.where(b > 0, b * np.log1p(x), 0.0))
-            w = np.exp(logw)[:, None, :]                         # (blocks, 1, len(x))
-            F = (P * w).transpose(0, 2, 1)
-            if not derivative:
-                return [(f, None) for f in F]
-            # (w p)' = w (p' + (b/(1+x) − a/(1−x)) p), dx/dt = 2/L; only at interior nodes
-            dlog = (b / (1 + x) - a / (1 - x))[:, None, :]
-            dF = ((D + dlog * P) * (w * (2 / self.profile.L))).transpose(0, 2, 1)
-        return list(zip(F, dF, strict=True))
-
-    def matrices(self, m: Fraction) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(kinetic, potential, mass) matrices of block m, without the factor ħ²/2m."""
-        return self.matrices_many([m])[0]
-
-    def matrices_many(self, ms: list[Fraction]
-                      ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        """``matrices`` of several blocks: one quadrature grid (the largest they need; more
-        Gauss nodes only integrate more accurately) and one batched basis evaluation."""
-        nq = max(self.quadrature_size(m) for m in ms)
-        x, t, wt, rho, sg, om = self.profile.grid("legendre", nq)
-        sig, w = self.coupling.on_grid("legendre", nq, t, om)
-        return [_assemble(F, dF, wt, rho, sg, sig, float(m), w)
-                for m, (F, dF) in zip(ms, self.values_many(ms, x, derivative=True),
-                                      strict=True)]
-
-    def to_x(self, t: np.ndarray) -> np.ndarray:
-        p = self.profile
-        x = 2 * (np.asarray(t, dtype=float) - p.t0) / p.L - 1
-        if np.any(np.abs(x) > 1 + 1e-12):
-            raise AxisymError(f"t outside the chart [{p.t0:.6g}, {p.t1:.6g}]")
-        return np.clip(x, -1.0, 1.0)
+_PoleBasis = PolynomialBasis     # the earlier name (poles only), kept importable
+_jacobi_orthonormal = jacobi_orthonormal
 
 
 class _FourierBasis:
@@ -364,7 +287,14 @@ class _FourierBasis:
             norm = np.concatenate([[math.sqrt(1 / L)], np.full(2 * kmax, math.sqrt(2 / L))])
         # ordered by |k|: the last coefficients are the highest wavenumbers (for the tail test)
         self.k, self.kind, self.norm = ks, kinds, norm
-        self.n = len(ks)
+        self.n = self.size = len(ks)
+
+    def tail_rows(self) -> np.ndarray:
+        """The coefficient rows of the highest n/8 (≥ 2) wavenumbers."""
+        return np.arange(self.n - max(2, self.n // 8), self.n)
+
+    def quadrature_nodes(self, m: Fraction) -> int:
+        return self.quadrature_size(m)
 
     def quadrature_size(self, m: Fraction) -> int:
         return -(-(2 * self.n + 64) // 32) * 32
@@ -394,25 +324,11 @@ class _FourierBasis:
         x, t, wt, rho, sg, om = self.profile.grid("uniform", nq)
         sig, w = self.coupling.on_grid("uniform", nq, t, om)
         F, dF = self.values(ms[0], x, derivative=True)
-        return [_assemble(F, dF, wt, rho, sg, sig, float(m), w) for m in ms]
+        return [assemble(F, dF, wt, rho, sg, sig, float(m), w) for m in ms]
 
     def to_x(self, t: np.ndarray) -> np.ndarray:
         p = self.profile
         return 2 * math.pi * (np.asarray(t, dtype=float) - p.t0) / p.L
-
-
-def _assemble(F: np.ndarray, dF: np.ndarray, wt: np.ndarray, rho: np.ndarray, sg: np.ndarray,
-              sig: np.ndarray, m: float, w: np.ndarray | None = None
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """∫ f_i' f_j' ρ/√g_tt, ∫ f_i f_j [(m − σ)² √g_tt/ρ + W ρ√g_tt], ∫ f_i f_j ρ√g_tt (all
-    dt), σ = sω_φ (+ qA_φ/ħ) the azimuthal charge and W the scalar term (if any), both at
-    the nodes."""
-    K = (dF * (wt * rho / sg)[:, None]).T @ dF
-    V = (F * (wt * (m - sig) ** 2 * sg / rho)[:, None]).T @ F
-    if w is not None:
-        V = V + (F * (wt * w * rho * sg)[:, None]).T @ F
-    M = (F * (wt * rho * sg)[:, None]).T @ F
-    return 0.5 * (K + K.T), 0.5 * (V + V.T), 0.5 * (M + M.T)
 
 
 # ---------------------------------------------------------------------------- lattice
@@ -421,8 +337,12 @@ def _check_spin_structure(profile: _Profile, spin: Fraction, spin_structure: str
         raise AxisymError(f"unknown spin structure {spin_structure!r} "
                           f"(known: {', '.join(SPIN_STRUCTURES)})")
     if spin_structure != "pp":
-        if not profile.periodic:
+        if not profile.periodic and "pole" in profile.ends:
             raise AxisymError("a surface with poles has a unique spin structure: use 'pp' "
+                              "(the default)")
+        if not profile.periodic:
+            raise AxisymError("on a surface with walls the axisymmetric solver takes the spin"
+                              " structure that extends over a cap (m ∈ s + ℤ): use 'pp' "
                               "(the default)")
         if not is_half_integer(spin):
             raise AxisymError(f"a spin structure only applies to half-integer spin "
@@ -470,10 +390,11 @@ def block_lower_bound(manifold: Surface, spin: str | float | Fraction, m: float,
 
 # ---------------------------------------------------------------------------- blocks
 def _make_basis(profile: _Profile, spin: Fraction, spin_structure: str, n: int,
-                coupling: _Coupling | None = None) -> _PoleBasis | _FourierBasis:
+                coupling: _Coupling | None = None) -> PolynomialBasis | _FourierBasis:
     if profile.periodic:
         return _FourierBasis(profile, spin, spin_structure[0] == "a", n, coupling)
-    return _PoleBasis(profile, spin, n, coupling)
+    return PolynomialBasis(profile, spin, n,
+                           _Coupling(profile, spin) if coupling is None else coupling)
 
 
 def block_matrices(manifold: Surface, spin: str | float | Fraction, m: float, n: int, *,
