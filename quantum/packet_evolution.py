@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -98,6 +97,7 @@ class EvolutionResult(RecordedRun):
     tolerance: float | None = None
     error_estimate: float | None = None
     work: dict = field(default_factory=dict)
+    packets: dict | None = None
 
     def to_dict(self) -> dict:
         """The JSON summary ``curvedspin evolve --json`` prints (its keys are a contract;
@@ -112,6 +112,7 @@ class EvolutionResult(RecordedRun):
             "final_centroid": [float(x) for x in d["centroid_xyz"][-1]],
             "final_centroid_surface": [float(x) for x in d["centroid_surface"][-1]],
             "timings": {k: round(v, 6) for k, v in self.timings.items()},
+            **({} if self.packets is None else self.packets),
         }
 
 
@@ -127,15 +128,17 @@ def snapshot_indices(samples: int, count: int) -> tuple[int, ...]:
 
 def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = None,
                   mesh: str | Path | None = None, spin: str | float | Fraction = 0,
-                  at: Sequence[float], heading: float = 0.0, wavenumber: float = 0.0,
-                  width: float, t_end: float, dt: float | None = None, samples: int = 101,
+                  at: Sequence[float] | None = None, heading: float = 0.0,
+                  wavenumber: float = 0.0, width: float | None = None, t_end: float,
+                  dt: float | None = None, samples: int = 101,
                   snapshots: int = 5, method: str = "auto", resolution: int | None = None,
                   propagator: str = DEFAULT_PROPAGATOR, spin_structure: str | None = None,
                   hbar: float = 1.0, mass: float = 1.0, quiet: bool = True,
                   progress: ProgressCallback | None = None,
                   fields=None, mesh_operator: str = "intrinsic",
                   tolerance: float | None = None,
-                  save_states: bool = False) -> EvolutionResult:
+                  save_states: bool = False, packets=None,
+                  reference: Sequence[float] | None = None) -> EvolutionResult:
     """Evolve a Gaussian packet |ψ|² ∝ exp(−d²/(2Δ²)) with kinetic momentum ħk.
 
     Parameters
@@ -174,6 +177,13 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
         Keep ψ at every sample (``data["states"]``, one row per sample, the unknowns' order
         of ``xyz`` and ``density``, normalised as they are, the potential floor's phase
         e^{−iV_min t/ħ} included); refused beforehand if they would not fit in memory.
+    packets, reference
+        A coherent superposition instead of one packet: a
+        :class:`~curvedspin.quantum.superposition.PacketSuperposition`, or PacketSpecs (or
+        mappings) anchored at ``reference`` (:mod:`~curvedspin.quantum.superposition`); ``at``,
+        ``heading``, ``wavenumber``, ``width`` are then not given. Packets must start six
+        widths from walls and Dirichlet nodes; the JSON adds ``packets``, ``reference`` and
+        ``anchor_phases``, the npz the ``packet_*`` arrays.
     """
     import numpy as np
 
@@ -193,6 +203,14 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
     if save_states and propagator == "exact":
         raise InputError("save_states applies to the bundle propagators; the exact "
                          "propagator evaluates on its own grid", params=("save_states",))
+    from .packet_launch import packet_centres, superposition_asked
+
+    sup = superposition_asked(packets, reference, at, width)
+    if sup is not None:
+        first = sup.packets[0]
+        at, heading, wavenumber, width = first.at, first.heading, first.wavenumber, first.width
+    if at is None or width is None:
+        raise InputError("give the packet's at and width (or packets)", params=("at", "width"))
     if not (math.isfinite(width) and width > 0):
         raise InputError(f"width must be positive, got {width:g}")
     if snapshots < 0:
@@ -204,8 +222,10 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
     fields = make_fields(fields)
     if mesh is not None:
         manifold, name, values = None, Path(mesh).name, {}
-        if len(at) != 3:
-            raise InputError(f"on a mesh, at is a point (x, y, z) in R³, got {len(at)} numbers")
+        if any(len(p) != 3 for p in packet_centres(sup, at)):
+            raise InputError("on a mesh, at is a point (x, y, z) in R³, got "
+                             f"{len(next(p for p in packet_centres(sup, at) if len(p) != 3))} "
+                             "numbers")
         if propagator == "exact":
             raise InputError("propagator 'exact' needs a surface of revolution, not a mesh")
     else:
@@ -216,18 +236,23 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
             manifold, name, values = make_surface(space, params), space, dict(params or {})
         else:
             manifold, name, values = space, space.name, dict(space.params)
-        if len(at) != 2:
-            raise InputError(f"at takes the two surface coordinates, got {len(at)} numbers")
+        if any(len(p) != 2 for p in packet_centres(sup, at)):
+            raise InputError("at takes the two surface coordinates, got "
+                             f"{len(next(p for p in packet_centres(sup, at) if len(p) != 2))} "
+                             "numbers")
     times = np.linspace(0.0, t_end, samples)
     snaps = snapshot_indices(samples, snapshots)
     t0 = time.perf_counter()
-    run = _run_exact if propagator == "exact" else _run_bundle
+    if propagator == "exact":
+        from .packet_evolution_exact import run_exact as run
+    else:
+        run = _run_bundle
     extra = {"tolerance": tolerance, "save_states": save_states} if propagator != "exact" \
         else {}
     out = run(manifold, mesh, s, tuple(at), heading, wavenumber, width, times, snaps,
               method=method, resolution=resolution, propagator=propagator, dt=dt,
               spin_structure=spin_structure, hbar=hbar, mass=mass, quiet=quiet, name=name,
-              progress=progress, fields=fields, **extra,
+              progress=progress, fields=fields, packets=sup, **extra,
               **({"mesh_operator": mesh_operator} if mesh is not None else {}))
     out["timings"]["total_s"] = time.perf_counter() - t0
     return EvolutionResult(surface=name, params=values, spin=s, method=out["method"],
@@ -240,13 +265,13 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
                            tolerance=out.get("tolerance"),
                            error_estimate=out.get("error_estimate", 1e-12 if propagator ==
                                                   "exact" else None),
-                           work=out.get("work", {}))
+                           work=out.get("work", {}), packets=out.get("packets"))
 
 
 def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, snaps, *,
                 method, resolution, propagator, dt, spin_structure, hbar, mass, quiet,
                 name, progress=None, fields=None, mesh_operator="intrinsic",
-                tolerance=None, save_states=False) -> dict:
+                tolerance=None, save_states=False, packets=None) -> dict:
     import numpy as np
 
     from .bundle import assemble
@@ -254,7 +279,7 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
     from .discretisations.grid import GridError
     from .fields import discretisation_args
     from .observables import project_to_surface, unknowns
-    from .packets import gaussian_packet
+    from .packet_launch import launch, superposition_records
     from .propagators import plan_propagator
 
     t0 = time.perf_counter()
@@ -294,8 +319,8 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
             meth = "mesh"
             bundle = build(meth)
     H, M = assemble(bundle, spin, hbar=hbar, mass=mass)
-    psi = gaussian_packet(bundle, manifold, spin, at, heading, wavenumber, width,
-                          fields=fields, hbar=hbar)
+    psi, records = launch(bundle, manifold, spin, at, heading, wavenumber, width,
+                          fields=fields, hbar=hbar, packets=packets)
     E0 = float(np.real(np.vdot(psi, H @ psi)))
     # the propagators assume a spectrum from 0 (Chebyshev's interval, Krylov's shift): a
     # potential's minimum is taken out, e^{−iV_min t/ħ} put back on the recorded states
@@ -330,7 +355,7 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
             "timings": {"setup_s": setup, "evolve_s": time.perf_counter() - t1},
             "title": f"{name}, s = {spin}, {meth}, {plan.name}", "propagator": plan.name,
             "tolerance": plan.tolerance, "error_estimate": plan.error_estimate(),
-            "work": work}
+            "work": work, **superposition_records(data, records)}
 
 
 def _recorder(bundle, H, M, spin, hbar, snaps, keep_states):
@@ -430,70 +455,3 @@ def spectrum_floor(bundle) -> float:
         return 0.0
     V = bundle.potential if bundle.dirichlet is None else bundle.potential[~bundle.dirichlet]
     return min(0.0, float(np.min(V)))
-
-
-def _run_exact(manifold, mesh, spin, at, heading, wavenumber, width, times, snaps, *,
-               method, resolution, propagator, dt, spin_structure, hbar, mass, quiet,
-               name, progress=None, fields=None) -> dict:
-    import numpy as np
-
-    from curvedspin.progress import steps
-
-    from .axisym_exact import AxisymExact
-    from .discretisations.axisym import is_axisymmetric
-    from .ensembles import _packet_state
-    from .packets import check_centre
-
-    if not is_axisymmetric(manifold):
-        raise InputError(f"propagator 'exact' needs a surface of revolution; {name} is not "
-                         "one: use cn or chebyshev")
-
-    check_centre(manifold, at)
-    t0 = time.perf_counter()
-    (lo, hi), _ = manifold.domain
-    ts = np.linspace(lo, hi, 257)
-    rho_max = float(np.max(np.sqrt(manifold.metric_at(ts, np.zeros_like(ts))[..., 1, 1])))
-    m_max = math.ceil((abs(wavenumber) + 8 / width) * rho_max + abs(float(spin))) + 4
-    if m_max > 400:
-        raise InputError(f"the packet needs azimuthal numbers up to {m_max}: too many for "
-                         "the exact propagator; widen the packet or use cn")
-
-    state = _packet_state(manifold, spin, at, heading, wavenumber, width)
-    # sample windows centred on the packet: a half-integer packet's sign jump at the seam
-    # then falls where it vanishes
-    ex = AxisymExact(manifold, spin, state, m_max=m_max, hbar=hbar, mass=mass,
-                     resolution=64, spin_structure=spin_structure or "pp",
-                     phi_center=float(at[1]),
-                     t_center=float(at[0]) if manifold.periodic[0] else None,
-                     fields=None if fields is None or fields.trivial else fields,
-                     packet_centre=tuple(at))
-    if ex.projection_loss > 1e-8:
-        warnings.warn(f"the azimuthal blocks capture the packet only to "
-                      f"{ex.projection_loss:.2g} (|m| ≤ {m_max})", stacklevel=3)
-    setup = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    rec = {"t": [], "norm": [], "energy": [], "centroid_xyz": [], "density": []}
-    E = ex.energy()
-    with steps(len(times), progress, quiet=quiet, desc="exact") as bar:
-        for k, t in enumerate(times):
-            psi = ex.evaluate(float(t))
-            dens = np.abs(psi) ** 2
-            rec["t"].append(float(t))
-            rec["norm"].append(float(np.sum(ex.weights * dens)))
-            rec["energy"].append(E)
-            rec["centroid_xyz"].append(ex.centroid(psi))
-            if k in snaps:
-                rec["density"].append(dens.ravel())
-            bar.update()
-    xyz = ex.xyz.reshape(-1, 3)
-    cen = np.array(rec["centroid_xyz"])
-    near = [xyz[int(np.argmin(np.sum((xyz - c) ** 2, axis=1)))] for c in cen]
-    data = {"t": np.array(rec["t"]), "norm": np.array(rec["norm"]),
-            "energy": np.array(rec["energy"]), "centroid_xyz": cen,
-            "centroid_surface": np.array(near), "snapshot_t": times[list(snaps)],
-            "density": np.array(rec["density"]) if snaps else np.zeros((0, len(xyz))),
-            "xyz": xyz, "spin": float(spin), "dof": sum(len(c) for c in ex.a.values()),
-            "projection_loss": ex.projection_loss}
-    return {"data": data, "dof": int(data["dof"]), "method": "axisym", "resolution": 64,
-            "dt": None, "timings": {"setup_s": setup, "evolve_s": time.perf_counter() - t1},
-            "title": f"{name}, s = {spin}, exact"}

@@ -79,7 +79,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mesh", type=Path, help="a triangle mesh file instead of --surface "
                    "(then --at X Y Z)")
     p.add_argument("--spin", default=None, help="spin weight s (default 0)")
-    p.add_argument("--at", nargs="+", type=real_number, required=True, metavar="U",
+    p.add_argument("--at", nargs="+", type=real_number, default=None, metavar="U",
                    help="packet centre: U V in the surface's coordinates, X Y Z (a point "
                    "projected onto the mesh) with --mesh, U1 U2 U3 (chart coordinates) with "
                    "--space")
@@ -94,8 +94,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--spin-direction", nargs="+", type=real_number, default=None,
                    metavar="N", help="3D space: N1 N2 N3, the coherent spin state's axis in "
                    "that frame (normalised; default 0 0 1)")
-    p.add_argument("--width", type=real_number, required=True,
+    p.add_argument("--width", type=real_number, default=None,
                    help="Δ (geodesic distance): |ψ|² ∝ exp(−d²/(2Δ²))")
+    p.add_argument("--packet", action="append", nargs="+", metavar="KEY=VALUE",
+                   help="one packet of a coherent superposition (repeat the flag): "
+                   "at=U1,U2 [heading=H wavenumber=K width=W amplitude=A phase=P]; "
+                   "the other keys default to --heading, --wavenumber, --width")
+    p.add_argument("--packet-file", type=Path, default=None,
+                   help="the superposition's packets as JSON: a list of packet objects, or "
+                   '{"reference": [U1, U2], "packets": [...]}')
+    p.add_argument("--reference", nargs="+", type=real_number, default=None, metavar="U",
+                   help="the superposition's phase reference point: each packet's phase is "
+                   "that of a plane wave vanishing there (default: each at its own centre)")
     p.add_argument("--t-end", type=real_number, required=True, help="final time")
     p.add_argument("--dt", type=real_number, default=None,
                    help="Crank–Nicolson step (default: ⟨E⟩dt/ħ = 0.02, at most t-end/100)")
@@ -147,10 +157,11 @@ def _check_args(args: argparse.Namespace) -> None:
     check_output(args.plot, PLOT_FORMATS, "--plot")
     check_movie_output(args.movie)
     check_mesh_or_surface(args)
+    _check_packet_flags(args)
     if args.mesh is not None:
         if not args.mesh.is_file():
             raise UsageError(f"--mesh {args.mesh}: no such file")
-        if len(args.at) != 3:
+        if args.at is not None and len(args.at) != 3:
             raise UsageError(f"with --mesh, --at takes a point X Y Z in R³, got {len(args.at)} "
                              "numbers")
         if args.propagator == "exact":
@@ -163,10 +174,10 @@ def _check_args(args: argparse.Namespace) -> None:
                              "gets the spin structure of its dual spanning tree")
         if args.method == "grid":
             raise UsageError("a mesh file is evolved by the mesh method, not grid")
-    elif len(args.at) != 2:
+    elif args.at is not None and len(args.at) != 2:
         raise UsageError(f"--at takes the two surface coordinates U V, got {len(args.at)} "
                          "numbers")
-    if not (math.isfinite(args.width) and args.width > 0):
+    if args.width is not None and not (math.isfinite(args.width) and args.width > 0):
         raise UsageError(f"--width must be positive, got {args.width:g}")
     if args.snapshots < 0:
         raise UsageError(f"--snapshots must be ≥ 0, got {args.snapshots}")
@@ -179,6 +190,37 @@ def _check_args(args: argparse.Namespace) -> None:
         raise UsageError(f"--resolution must be positive, got {args.resolution}")
     check_times(args.t_end, args.dt, args.samples)
     _check_tolerance_flags(args)
+
+
+def _check_packet_flags(args: argparse.Namespace) -> None:
+    """One packet (--at, --width) or a superposition (--packet ... or --packet-file)."""
+    many = bool(args.packet) or args.packet_file is not None
+    if not many:
+        missing = [f for f, v in (("--at", args.at), ("--width", args.width)) if v is None]
+        if missing:
+            raise UsageError(f"the following arguments are required: {', '.join(missing)} "
+                             "(or --packet / --packet-file for a superposition)")
+        if args.reference is not None:
+            raise UsageError("--reference anchors a superposition: give --packet or "
+                             "--packet-file")
+    elif args.at is not None:
+        raise UsageError("give --at for one packet or --packet/--packet-file for a "
+                         "superposition, not both")
+    if args.packet_file is not None and not args.packet_file.is_file():
+        raise UsageError(f"--packet-file {args.packet_file}: no such file")
+
+
+def _superposition(args: argparse.Namespace):
+    """The PacketSuperposition of --packet/--packet-file (None for one packet)."""
+    if not args.packet and args.packet_file is None:
+        return None
+    from curvedspin.quantum.superposition import superposition_from_options
+
+    defaults = {"heading": args.heading, "wavenumber": args.wavenumber}
+    if args.width is not None:
+        defaults["width"] = args.width
+    return superposition_from_options(args.packet, args.packet_file, defaults=defaults,
+                                      reference=args.reference)
 
 
 def _check_tolerance_flags(args: argparse.Namespace) -> None:
@@ -230,13 +272,15 @@ def run(args: argparse.Namespace) -> int:
     if args.propagator is None:
         args.propagator = DEFAULT_PROPAGATOR
     _check_args(args)
+    packets = _superposition(args)
     fields = fields_from_args(args)
     spin_defaulted = take_default_spin(args, DEFAULT_SPIN)
     # printed as they come (an under-resolved packet is reported before the evolution runs)
     with one_line_warnings(args.quiet), terminal_progress("evolve", args.quiet) as report:
         result = evolve_packet(args.surface, params=dict(args.param), mesh=args.mesh,
-                               spin=args.spin, at=tuple(args.at), heading=args.heading,
-                               wavenumber=args.wavenumber, width=args.width,
+                               spin=args.spin, at=None if packets else tuple(args.at),
+                               heading=args.heading, wavenumber=args.wavenumber,
+                               width=None if packets else args.width, packets=packets,
                                t_end=args.t_end, dt=args.dt, samples=args.samples,
                                snapshots=args.snapshots, method=args.method,
                                resolution=args.resolution, propagator=args.propagator,
@@ -282,6 +326,12 @@ def run_space(args: argparse.Namespace) -> int:
     if args.heading != 0.0 or args.wavenumber != 0.0:
         raise UsageError("on a 3D space the packet's motion is --wavevector K1 K2 K3, not "
                          "--heading/--wavenumber")
+    if args.packet or args.packet_file is not None or args.reference is not None:
+        raise UsageError("--packet, --packet-file and --reference are for surfaces; on a 3D "
+                         "space give one packet (--at, --wavevector, --width)")
+    for flag, value in (("--at", args.at), ("--width", args.width)):
+        if value is None:
+            raise UsageError(f"the following arguments are required: {flag}")
     direction = space_packet_vectors(args)
     if not (math.isfinite(args.width) and args.width > 0):
         raise UsageError(f"--width must be positive, got {args.width:g}")
