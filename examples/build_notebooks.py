@@ -1544,6 +1544,267 @@ are one bundle — as the $s = 5$ packet does.
 """),
 ]
 
+# ------------------------------------------------------------------------------------- 10
+NB10 = [
+    ("md", r"""
+# 10 — The curvature Aharonov–Bohm effect on a capped cone
+
+A spinning particle of spin weight $s$ on a surface is a charge in the "magnetic field" of the
+Gaussian curvature: $D = d - is\omega$ with $d\omega = K\,\theta^1\wedge\theta^2$, so
+$B = sK$. On a *capped cone* — a spherical cap of radius $a = 1$ joined $C^1$ to a flat cone
+of half-angle $\alpha$ — all the curvature sits in the cap,
+
+$$\iint K\,dA = \delta = 2\pi(1 - \sin\alpha),$$
+
+the cone's deficit angle, and the cone around it is flat. A particle that never enters the
+cap feels no force (the Papapetrou force $m\,D\dot x/dt = R\,\dot x\,S$ vanishes where
+$K = 0$), yet it feels the enclosed flux $s\delta$ through the holonomy: the Aharonov–Bohm
+effect with curvature in place of a solenoid. The flux in units of the flux quantum is
+
+$$\Phi = \frac{s\delta}{2\pi} = s(1 - \sin\alpha).$$
+
+$r$ is the distance from the cone's virtual apex along the generator; the cap ends at
+$r_0 = a\cot\alpha$. $\sin\alpha = 3/4$ gives $\delta = \pi/2$ ($\Phi = s/4$),
+$\sin\alpha = 1/2$ gives $\delta = \pi$ ($\Phi = s/2$). Units $\hbar = m = 1$.
+"""),
+    ("md", r"""
+## The annulus: levels that depend only on $\Phi$ mod 1
+
+On the flat annulus $2 < r < 4$ (Dirichlet walls, `r_inner = 2` beyond $r_0 = 0.882$) the
+particle never meets curvature. With $\psi = f(r)e^{im\phi}$ and $m \in s + \mathbb Z$ (the spin
+structure that extends over the cap) the radial equation is Bessel's of order
+$\nu_n = |n - \Phi|/\sin\alpha$, $n \in \mathbb Z$: the levels depend on $s$ only through
+$\Phi$ mod 1 (and are even in $\Phi$). The whole capped cone to $r = 4$ has no such
+periodicity: there the particle crosses the field $B = sK$ itself. The exact azimuthal-block
+solver (`spectrum(..., method="auto")`) is compared with the Bessel roots
+(`cone_annulus_eigenvalues`) and, on the whole cone, with the issue's reference values.
+"""),
+    ("code", header(stdlib=("from fractions import Fraction",), local=(
+        "from curvedspin import AxisymExact, PacketSpec, PacketSuperposition, "
+        "cone_annulus_eigenvalues, density_exact, fit_fringes, fringe_shift, make_surface, "
+        "parallel_curve, spectrum, trajectory",)) + '''
+SIN = {"pi/2": 0.75, "pi": 0.5}
+ALPHA = {"pi/2": "asin(3/4)", "pi": "asin(1/2)"}
+spins = [Fraction(n, 2) for n in range(17)]         # s = 0 … 8: Φ = 0 … 2 at δ = π/2
+count = 6
+annulus, bessel, whole, worst = {}, {}, {}, 0.0
+for s in spins:
+    annulus[s] = spectrum("capped_cone", params={"alpha": ALPHA["pi/2"], "r_inner": 2,
+                                                 "r_outer": 4}, spin=str(s), k=count).energies
+    bessel[s] = cone_annulus_eigenvalues(s, count, alpha=np.arcsin(0.75), r_inner=2, r_outer=4)
+    worst = max(worst, float(np.max(np.abs(annulus[s] - bessel[s]))))
+    whole[s] = spectrum("capped_cone", params={"alpha": ALPHA["pi/2"], "r_outer": 4},
+                        spin=str(s), k=count).energies
+print(f"annulus: axisym against the Bessel roots, largest error {worst:.1e}")
+# Φ → Φ + 1 (s → s + 4) and Φ → −Φ (s → −s, the spectra's symmetry) map the annulus to itself
+period = max(float(np.max(np.abs(annulus[s] - annulus[s + 4]))) for s in spins if s <= 4)
+mirror = max(float(np.max(np.abs(annulus[s] - annulus[4 - s]))) for s in spins if s <= 4)
+print(f"annulus: |E(Φ + 1) − E(Φ)| ≤ {period:.1e}, |E(1 − Φ) − E(Φ)| ≤ {mirror:.1e}")
+for s, want in ((0, 1.219165), (Fraction(1, 2), 1.220781), (1, 1.225626), (2, 1.245001)):
+    print(f"  s = {str(s):>3}: ground level {annulus[s][0]:.6f} (issue 25: {want})")
+    assert abs(annulus[s][0] - want) < 5e-7                  # the issue's six decimals
+jump = abs(whole[4][0] - whole[0][0])
+print(f"whole capped cone: ground levels {whole[0][0]:.6f} (s = 0), {whole[1][0]:.6f} (s = 1), "
+      f"and at Φ = 1 (s = 4) {whole[4][0]:.6f}: no periodicity")
+assert worst < 1e-9 and period < 1e-9 and mirror < 1e-9
+assert abs(whole[0][0] - 0.185260) < 5e-7 and abs(whole[1][0] - 0.208151) < 5e-7
+assert jump > 0.1
+# δ = π: s = 2 is Φ = 1, the s = 0 levels exactly
+pi_levels = [spectrum("capped_cone", params={"alpha": ALPHA["pi"], "r_inner": 2,
+                                             "r_outer": 4}, spin=s, k=count).energies
+             for s in ("0", "2")]
+print(f"δ = π annulus: s = 2 against s = 0, {np.max(np.abs(pi_levels[1] - pi_levels[0])):.1e}")
+assert np.max(np.abs(pi_levels[1] - pi_levels[0])) < 1e-9
+
+fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+flux = [float(s) * (1 - SIN["pi/2"]) for s in spins]
+for j in range(count):
+    axes[0].plot(flux, [bessel[s][j] for s in spins], "-", color="0.6", lw=1,
+                 label="Bessel roots" if j == 0 else None)
+for ax, levels, title in ((axes[0], annulus, "flat annulus 2 < r < 4"),
+                          (axes[1], whole, "whole capped cone, r < 4")):
+    for j in range(count):
+        ax.plot(flux, [levels[s][j] for s in spins], "o", ms=3, color="C0",
+                label="axisym" if j == 0 else None)
+    ax.set(xlabel="Φ = sδ/2π (δ = π/2, s = 0 … 8)", ylabel="E", title=title)
+    ax.legend(loc="upper left", fontsize=8)
+save(fig, "10_levels_vs_flux.png")
+'''),
+    ("md", r"""
+## Two packets round the cap
+
+Two coherent Gaussian packets (wavenumber 15, width 1) start on either side of the cap and
+head for the region behind it. In the *unfolded* plane of the cone (the apex at the origin,
+the wedge of angle $\delta$ that the cone lacks cut out behind the apex) they travel in
+straight lines; the identification of the wedge's edges turns one of them by $\delta$, so they
+meet behind the cap at the angle $\delta$: at 90° for $\delta = \pi/2$ (packets from
+$(-4, \pm4.5)$, the issue's layout, fringes on the arc $r = 6.36$ at $t = 8.5/15$), head-on for
+$\delta = \pi$ (packets from $(-6.2, \pm6.5)$, a standing wave on the arc $r = 6.5$ at
+$t = 6.2/15$). Both start at least six widths from the apex, from the seam and from the wall.
+
+The packets are anchored to one reference point in front of the cap (`PacketSuperposition`'s
+`reference`: each packet a piece of a plane wave whose phase vanishes there, its spin frame
+carried there by parallel transport), so their relative phase at the meeting point differs
+from the spinless one only by the holonomy $e^{is\delta}$ of the loop round the cap. The
+exact propagator (`AxisymExact`, the azimuthal blocks of the capped cone with its outer wall)
+evolves them; `fringe_shift` measures the fringes' displacement against $s = 0$ (positive
+toward increasing $\phi$ along the arc): $-\Phi$ mod 1.
+"""),
+    ("code", '''
+# (packets' unfolded start (x, ±y), arc radius, time of the meeting, outer wall, arc φ range)
+LAYOUT = {"pi/2": ((-4.0, 4.5), 6.36, 8.5 / 15, 12.1, 0.9),
+          "pi": ((-6.2, 6.5), 6.5, 6.2 / 15, 15.0, 0.5)}
+# basis functions per block and |m| ≤ m_max: the fast mode's is about the least that holds
+# the packets (wavenumber 15 along a meridian of length L needs ≳ 1.3·15L/π functions)
+LEVEL = {"pi/2": (80, 100) if FAST else (160, 200), "pi": (100, 100) if FAST else (200, 200)}
+
+
+def unfolded_to_chart(delta, x, y):
+    """A point of the unfolded plane (seam φ = 0 behind the apex) → chart (t, φ); its angle."""
+    sa = SIN[delta]
+    t_c, r0 = np.pi / 2 - np.arcsin(sa), np.sqrt(1 - sa**2) / sa
+    th = np.arctan2(y, x) % (2 * np.pi)
+    return (t_c + np.hypot(x, y) - r0, np.pi + (th - np.pi) / sa), th
+
+
+def run(delta, s):
+    (x, y), r_arc, t_hit, r_outer, half = LAYOUT[delta]
+    sa = SIN[delta]
+    cone = make_surface("capped_cone", {"alpha": ALPHA[delta], "r_outer": r_outer})
+    packets = []
+    for yy in (y, -y):
+        at, th = unfolded_to_chart(delta, x, yy)
+        packets.append(PacketSpec(at, 1.0, heading=-th, wavenumber=15.0))
+    sup = PacketSuperposition(tuple(packets), unfolded_to_chart(delta, x, 0.0)[0])
+    t_c, r0 = np.pi / 2 - np.arcsin(sa), np.sqrt(1 - sa**2) / sa
+    arc = parallel_curve(cone, t_c + r_arc - r0, (-half, half), n=721)
+    res, m_max = LEVEL[delta]
+    ex = AxisymExact(cone, s, sup.state(cone, s), m_max=m_max, resolution=res,
+                     phi_center=np.pi)
+    return arc, density_exact(ex, t_hit, arc), ex.projection_loss
+
+
+def wrap(f):
+    return 0.5 - ((0.5 - f) % 1.0)
+
+
+results = {}
+for delta in ("pi/2", "pi"):
+    base = run(delta, 0)
+    assert base[2] < 1e-2                   # the blocks hold the packets
+    for s in (Fraction(1, 2), 1, 2):
+        arc, dens, loss = run(delta, s)
+        sh = fringe_shift(arc.arc, base[1], dens)
+        flux = float(s) * (1 - SIN[delta])
+        results[delta, s] = (flux, sh)
+        print(f"δ = {delta:>4}, s = {str(s):>3}: shift {sh.shift:+.5f} ± {sh.error:.1e} "
+              f"(−Φ mod 1 = {wrap(-flux):+.5f}), projection loss {loss:.1e}")
+    f0 = fit_fringes(base[0].arc, base[1])
+    results[delta, 0] = (0.0, None)
+    print(f"δ = {delta}: s = 0 fringes, spacing {f0.spacing:.4f}, visibility {f0.visibility:.4f}")
+    assert f0.visibility > 0.99
+    if delta == "pi/2":
+        fringes = (base, run(delta, 1))
+worst = max(abs(wrap(sh.shift + flux)) for flux, sh in results.values() if sh is not None)
+print(f"largest deviation from −Φ mod 1: {worst:.1e} fringe (the issue's bound: 0.01)")
+assert worst < 0.01
+'''),
+    ("code", '''
+fig, ax = plt.subplots(figsize=(8, 3.5))
+for (arc, dens, _), s in zip(fringes, (0, 1), strict=True):
+    ax.plot(arc.arc - arc.arc[-1] / 2, dens / dens.max(), lw=1, label=f"s = {s}")
+ax.set(xlabel="arc length along r = 6.36 (from φ = 0)", ylabel="|ψ|² (scaled)",
+       title="δ = π/2: the s = 1 fringes moved by −1/4 of a fringe", xlim=(-2.5, 2.5))
+ax.legend()
+save(fig, "10_fringes.png")
+
+fig, ax = plt.subplots(figsize=(5, 4))
+line = np.linspace(0, 1, 3)
+ax.plot(line, line, "k-", lw=1, label="Φ = sδ/2π")
+for delta, mark in (("pi/2", "o"), ("pi", "s")):
+    pts = [(flux, 0.0 if sh is None else flux + wrap(-sh.shift - flux))
+           for (d, _), (flux, sh) in results.items() if d == delta]
+    ax.plot(*np.array(pts).T, mark, mfc="none", ms=8, label=f"measured, δ = {delta}")
+ax.set(xlabel="Φ = sδ/2π", ylabel="−(fringe shift), unwrapped near Φ")
+ax.legend()
+save(fig, "10_fringe_shift.png")
+'''),
+    ("md", r"""
+## The classical picture
+
+The classical spinning particle obeys $m\,Dv/dt = -sK\,Jv$ on a surface: on the flat cone
+$K = 0$ and it moves on geodesics, whatever its spin. `trajectory` integrates the paper's
+Hamilton equations on the capped cone; drawn in the unfolded plane (here with the cut in front
+of the cap, between the two starts, so that both paths are unbroken) the two paths from the
+packets' starts are straight lines that cross at 90° behind the cap, and the $s = 2$ paths
+coincide with the $s = 0$ ones. A path that crosses the cap is bent by the spin there, and
+only there.
+"""),
+    ("code", '''
+sa, t_c = SIN["pi/2"], np.pi / 2 - np.arcsin(SIN["pi/2"])
+r0 = np.sqrt(1 - sa**2) / sa
+kw = dict(params={"alpha": ALPHA["pi/2"], "r_outer": 40}, speed=15.0, t_end=1.0,
+          samples=401 if FAST else 2001)
+
+
+def unfold_front(coords):
+    """Chart (t, φ) → the unfolded plane cut in front of the cap: r, angle sin α·φ, φ ∈ (−π, π]."""
+    t, ph = np.asarray(coords).T
+    psi = sa * (np.mod(ph + np.pi, 2 * np.pi) - np.pi)
+    r = r0 + t - t_c
+    return np.stack([r * np.cos(psi), r * np.sin(psi)], 1)
+
+
+def launch(y, s):
+    at, th = unfolded_to_chart("pi/2", -4.0, y)
+    return trajectory("capped_cone", spin=s, at=at, heading=-th, **kw)
+
+
+paths = {(y, s): launch(y, s) for y in (4.5, -4.5, 0.3) for s in (0, 2)}
+fig, ax = plt.subplots(figsize=(6, 6))
+dirs, worst_line, worst_spin = [], 0.0, 0.0
+for y in (4.5, -4.5):
+    P = unfold_front(paths[y, 0].coords)
+    c = P.mean(0)
+    _, _, vt = np.linalg.svd(P - c)
+    worst_line = max(worst_line, float(np.max(np.abs((P - c) @ vt[1]))))
+    dirs.append(vt[0])
+    worst_spin = max(worst_spin, float(np.max(np.abs(paths[y, 2].coords - paths[y, 0].coords))))
+    ax.plot(*P.T, "C0-", lw=2)
+    ax.plot(*unfold_front(paths[y, 2].coords).T, "C1--", lw=1)
+angle = np.degrees(np.arccos(abs(dirs[0] @ dirs[1])))
+print(f"off-cap paths: largest distance from a straight line {worst_line:.1e}, "
+      f"crossing angle {angle:.6f}°, s = 2 against s = 0 {worst_spin:.1e}")
+# the integrator's rtol is 1e-12 over a path of length 15: 1e-7 leaves a wide margin and is
+# far below the O(1) bending by the spin of the path through the cap
+assert worst_line < 1e-7 and abs(angle - 90) < 1e-5 and worst_spin < 1e-7
+through = [unfold_front(paths[0.3, s].coords) for s in (0, 2)]
+bend = np.max(np.linalg.norm(through[1] - through[0], axis=1))
+print(f"through the cap: the s = 2 path ends {bend:.2f} from the s = 0 one")
+assert bend > 0.1
+ax.plot(*through[0].T, "C2-", lw=1, label="through the cap, s = 0")
+ax.plot(*through[1].T, "C3-", lw=1, label="through the cap, s = 2")
+ax.plot([], [], "C0-", lw=2, label="round the cap, s = 0")
+ax.plot([], [], "C1--", lw=1, label="round the cap, s = 2")
+a = np.linspace(0, 2 * np.pi, 200)
+ax.plot(r0 * np.cos(a), r0 * np.sin(a), "k:", lw=1, label="the cap's rim, r = r₀")
+for edge in (np.pi * sa, -np.pi * sa):
+    ax.plot([0, 12 * np.cos(edge)], [0, 12 * np.sin(edge)], "k-", lw=0.5)
+ax.set(aspect="equal", xlim=(-8, 12), ylim=(-8, 8), title="the unfolded cone (cut in front)")
+ax.legend(loc="lower left", fontsize=8)
+save(fig, "10_classical_paths.png")
+'''),
+    ("md", r"""
+What to see: on the annulus the levels are periodic in $\Phi$ with period 1 (and even in
+$\Phi$): $s$ and $s + 4$ are the same particle at $\delta = \pi/2$, $s = 2$ and $s = 0$ at
+$\delta = \pi$, to 1e-9 — while on the whole cone, where the particle meets the curvature,
+they are not. The interference fringes behind the cap move by $-\Phi$ of a fringe (1/8, 1/4,
+1/2 for $s = ½, 1, 2$ at $\delta = \pi/2$; nothing for $s = 2$ at $\delta = \pi$) although
+classically the particle round the cap feels no force at all: its paths are the straight lines
+of the unfolded cone, the same for every spin.
+"""),
+]
+
 NOTEBOOKS = {
     "01_sphere_spectrum": NB01,
     "02_spheroids_and_torus": NB02,
@@ -1554,6 +1815,7 @@ NOTEBOOKS = {
     "07_three_sphere": NB07,
     "08_spinning_top_on_S3": NB08,
     "09_fields_and_orderings": NB09,
+    "10_curvature_aharonov_bohm": NB10,
 }
 
 

@@ -35,11 +35,14 @@ FIGURES = {
     "07_three_sphere": ["07_s3_levels.png", "07_berger_levels.png", "07_grid_convergence.png"],
     "08_spinning_top_on_S3": ["08_classical_orbits.png", "08_quantum_vs_classical.png"],
     "09_fields_and_orderings": ["09_haldane_levels.png", "09_dacosta.png", "09_cyclotron.png"],
+    "10_curvature_aharonov_bohm": ["10_levels_vs_flux.png", "10_fringes.png",
+                                   "10_fringe_shift.png", "10_classical_paths.png"],
 }
 # the wave-packet notebooks: 20-45 s each in fast mode on the loaded 2-core machine (the
-# azimuthal eigenbasis of a k = 20-80 packet, hundreds of blocks); CI runs them all the same
+# azimuthal eigenbasis of a k = 20-80 packet, hundreds of blocks); 10 takes about 75 s of CPU
+# (eight exact two-packet runs at k = 15); CI runs them all the same
 SLOW = {"04_packet_on_the_sphere", "05_torus_drift", "06_semiclassical_limit",
-        "08_spinning_top_on_S3"}
+        "08_spinning_top_on_S3", "10_curvature_aharonov_bohm"}
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
