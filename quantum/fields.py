@@ -25,6 +25,7 @@ adds qA_φ/ħ to the azimuthal charge and V + V_order to its blocks.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -35,7 +36,8 @@ from curvedspin.classical.errors import InputError, finite_number
 _finite = finite_number
 
 __all__ = ["Fields", "ORDERINGS", "make_fields", "NO_FIELDS", "evaluate_formula",
-           "parse_field_formula", "discretisation_args"]
+           "parse_field_formula", "discretisation_args", "field_flux_estimate",
+           "check_field_flux", "MAX_FLUX_QUANTA"]
 
 ORDERINGS = ("laplace", "dacosta")
 
@@ -163,3 +165,92 @@ def evaluate_formula(text: str, values: Mapping[str, np.ndarray], what: str = "p
         raise InputError(f"the {what} {text!r} is not a finite real number at {at}",
                          params=(what,))
     return np.ascontiguousarray(out.real, dtype=float)
+
+
+# The largest magnetic flux, in quanta, a solve is asked to resolve: the CLI's bound of --flux
+# and of a uniform --field density (curvedspin.commands.common.MAGNITUDES). A flux of N quanta
+# has N-fold Landau levels and a magnetic length of about √(A/2πN): beyond this no resolution
+# that fits in memory resolves it, and the axisym blocks and the mesh solves run for minutes.
+MAX_FLUX_QUANTA = 500.0
+_FLUX_SAMPLES = 96
+
+
+def field_flux_estimate(fields: Fields, surface: object, *, hbar: float = 1.0,
+                        points: np.ndarray | None = None, areas: np.ndarray | None = None
+                        ) -> tuple[float, float, float]:
+    """(max |qB/ħ|, net flux, absolute flux) of a field formula, the fluxes in quanta
+    (q∫B dA/2πħ, q∫|B| dA/2πħ), by the midpoint rule on a 96 × 96 grid of the surface's chart
+    (``surface`` a Manifold or a RevolutionProfile: its domain, coordinates, area element
+    and embedding), or at ``points`` (xyz, a mesh's triangle centroids) with ``areas``.
+    A uniform ``flux`` N gives (nan, N, |N|); no magnetic field gives zeros."""
+    if not fields.magnetic:
+        return 0.0, 0.0, 0.0
+    if fields.field is None:
+        return math.nan, float(fields.flux), abs(float(fields.flux))
+    if points is not None:
+        xyz = np.asarray(points, dtype=float)
+        values = {"x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]}
+        dA = np.asarray(areas, dtype=float)
+    else:
+        (a, b), (c, d) = surface.domain
+        n = _FLUX_SAMPLES
+        u = a + (b - a) * (np.arange(n) + 0.5) / n
+        v = c + (d - c) * (np.arange(n) + 0.5) / n
+        U, V = (w.ravel() for w in np.meshgrid(u, v, indexing="ij"))
+        with np.errstate(all="ignore"):
+            dA = np.abs(np.asarray(_volume(surface, U, V), dtype=float)) * (
+                (b - a) * (d - c) / n**2)
+            xyz = _embedding(surface, U, V)
+        names = [str(x) for x in surface.coords]
+        values = dict(zip(names, (U, V), strict=True))
+        if xyz is not None:
+            for k, axis in enumerate("xyz"):
+                values.setdefault(axis, xyz[:, k])
+    B = evaluate_formula(fields.field, values, "field")
+    ok = np.isfinite(dA)
+    qb = fields.charge * B[ok] / hbar
+    return (float(np.max(np.abs(qb), initial=0.0)),
+            float(np.sum(qb * dA[ok]) / (2 * math.pi)),
+            float(np.sum(np.abs(qb) * dA[ok]) / (2 * math.pi)))
+
+
+def _volume(surface: object, U: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """The area element at chart points (a RevolutionProfile's depends on t only)."""
+    from curvedspin.classical.revolution import RevolutionProfile
+
+    if isinstance(surface, RevolutionProfile):
+        return surface.volume_element_at(U)
+    return np.broadcast_to(surface.volume_element_at(U, V), U.shape)
+
+
+def _embedding(surface: object, U: np.ndarray, V: np.ndarray) -> np.ndarray | None:
+    """Points in R³ of chart points, or None where the surface has no embedding there."""
+    try:
+        X = np.asarray(surface.embed(U, V), dtype=float)
+    except (InputError, TypeError, ValueError, AttributeError):
+        return None
+    if X.shape == (3, len(U)):
+        X = X.T
+    return X if X.shape == (len(U), 3) else None
+
+
+def check_field_flux(fields: Fields, surface: object, *, hbar: float = 1.0,
+                     points: np.ndarray | None = None, areas: np.ndarray | None = None
+                     ) -> float:
+    """Refuse, with the numbers, a field formula whose flux (of |B|, in quanta) exceeds
+    :data:`MAX_FLUX_QUANTA`, the bound of a uniform flux; returns that absolute flux
+    (:func:`field_flux_estimate`; 0 without a field formula)."""
+    if fields.field is None or not fields.magnetic:
+        return 0.0
+    domain = getattr(surface, "domain", None)
+    if points is None and (domain is None
+                           or not np.all(np.isfinite(np.asarray(domain, dtype=float)))):
+        return 0.0          # no finite chart to sample: the discretisation's own checks
+    peak, net, total = field_flux_estimate(fields, surface, hbar=hbar, points=points,
+                                           areas=areas)
+    if not total <= MAX_FLUX_QUANTA:
+        raise InputError(f"field {fields.field[:40]!r}: a flux of about {total:.3g} quanta "
+                         f"(q∫|B| dA/2πħ; net {net:.3g}, max |qB/ħ| {peak:.3g}), more than "
+                         f"the {MAX_FLUX_QUANTA:g} a solve can resolve: a weaker field",
+                         params=("field",))
+    return total

@@ -37,18 +37,30 @@ _BYTES_BASE = 80e6               # interpreter, numpy/scipy
 _BYTES_PER_DOF_LOG2 = 165.0
 _BYTES_PER_DOF = 3800.0
 LARGE_SOLVE = 200_000            # unknowns above which the estimate is reported
+# the intrinsic Delaunay step of a mesh file (discretisations.intrinsic.flip_to_delaunay),
+# not in the calibration above (fitted before it existed): per halfedge (3 per face) its
+# connectivity, twin, length, signpost and lift arrays, the halfedge vector (3 floats) and the
+# initial cot and queue masks, 11 numbers of 8 bytes; the flip queue, at worst one Python int
+# (~36 bytes) per edge (1.5 per face); and the intrinsic bundle's edge arrays (two ends, weight,
+# angle, lift and the halfedge map: ~48 bytes per edge). Counted on top of the solve's peak,
+# though the flips' work arrays are freed before it: 390 bytes per face, ~0.8 KiB per vertex
+# (two faces each), against ~10 KiB per vertex for the solve at 10⁶ vertices (k = 50): +8 %
+_BYTES_PER_INTRINSIC_FACE = 3 * 11 * 8 + 1.5 * 36 + 1.5 * 48
 
 
-def estimate_memory(dof: int, k: int, complex_valued: bool = True) -> int:
+def estimate_memory(dof: int, k: int, complex_valued: bool = True, *,
+                    intrinsic_faces: int = 0) -> int:
     """Bytes at the peak of a k-eigenpair block-Lanczos solve of a mesh with ``dof``
     unknowns (the calibration above; a real problem, s = 0, counts its Krylov basis at 8
-    bytes per entry and is otherwise assumed as large: not measured separately)."""
+    bytes per entry and is otherwise assumed as large: not measured separately), plus the
+    intrinsic Delaunay step's arrays for a mesh of ``intrinsic_faces`` triangles."""
     from .solver_sizes import buffered_pairs, krylov_basis
 
     value = 16 if complex_valued else 8
     b, _, m = krylov_basis(buffered_pairs(k), dof)
     per_dof = _BYTES_PER_DOF_LOG2 * math.log2(max(dof, 2)) + _BYTES_PER_DOF
-    return int(1.1 * (_BYTES_BASE + dof * (per_dof + value * (m + b))))
+    return int(1.1 * (_BYTES_BASE + dof * (per_dof + value * (m + b))
+                      + _BYTES_PER_INTRINSIC_FACE * max(int(intrinsic_faces), 0)))
 
 
 MEMORY_ENV = "CURVEDSPIN_MEMORY_LIMIT"
@@ -88,12 +100,15 @@ def available_memory() -> int:
 
 def check_fits(manifold: Manifold | None, method: str, resolution: int | None, k: int, *,
                dof: int | None = None, spin: object = 1,
-               report: Callable[[str], None] | None = None) -> int:
+               report: Callable[[str], None] | None = None, faces: int | None = None,
+               intrinsic: bool = False) -> int:
     """Refuse, with the numbers, a solve that would not fit in memory; returns the estimated
     number of unknowns (0 where it is not known in advance).
 
     ``dof`` gives the unknowns directly (a mesh file), else they follow from ``resolution``.
-    Above LARGE_SOLVE unknowns the estimate is passed to ``report`` (one line) first.
+    ``faces`` and ``intrinsic``: a mesh file of that many triangles whose intrinsic Delaunay
+    triangulation is built first (its flips' arrays are counted). Above LARGE_SOLVE unknowns
+    the estimate is passed to ``report`` (one line) first.
     """
     if dof is None:
         if resolution is None:
@@ -112,7 +127,8 @@ def check_fits(manifold: Manifold | None, method: str, resolution: int | None, k
         return dof
     from fractions import Fraction
 
-    need = estimate_memory(dof, k, complex_valued=Fraction(spin) != 0)
+    need = estimate_memory(dof, k, complex_valued=Fraction(spin) != 0,
+                           intrinsic_faces=int(faces or 0) if intrinsic else 0)
     limit = int(0.8 * available_memory())
     if report is not None and dof > LARGE_SOLVE:
         report(f"memory estimate: {what}, k = {k}: about {need / 2**30:.1f} GiB of "

@@ -24,16 +24,15 @@ or for ``auto`` the cheapest:
   benchmark packet: 5e-7 of the probability above E = 300, 6e-9 above 2000, for ⟨E⟩ = 53),
   so tight tolerances make its basis grow without end: never chosen by ``auto``.
 
-The predicted work is refused above ``CURVEDSPIN_WORK_LIMIT`` flops-equivalent (default
-1e13, about half an hour at the ~6 Gflop/s one core reaches on the sparse product; read as
-the memory limit of :mod:`.memory` is), with the numbers and what to lower, before any
+The predicted work is refused above ``CURVEDSPIN_WORK_LIMIT`` flops-equivalent (the one budget of
+:mod:`.work`, default 10¹², about 3 minutes at the ~5 Gflop/s one core reaches on the sparse
+product), with the numbers and what to lower, before any
 propagation.
 """
 
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,12 +48,11 @@ from .evolution import (
     Krylov,
     spectral_bound,
 )
+from .work import DEFAULT_WORK_LIMIT, WORK_ENV, WorkLimitError, work_limit
 
 __all__ = ["WORK_ENV", "DEFAULT_WORK_LIMIT", "DEFAULT_TOLERANCE", "TOLERANCE_RANGE",
            "work_limit", "check_tolerance", "Plan", "plan_propagator", "WorkLimitError"]
 
-WORK_ENV = "CURVEDSPIN_WORK_LIMIT"
-DEFAULT_WORK_LIMIT = 1e13
 DEFAULT_TOLERANCE = 1e-8       # auto's target: the state at every sample, relative, M norm
 PRODUCT_OVERHEAD = 1e5         # flops-equivalent of one recurrence term's interpreter work
 CHEBYSHEV_TOL = 1e-12          # --propagator chebyshev without --tolerance: per expansion
@@ -62,26 +60,6 @@ KRYLOV_TOL = 1e-6              # --propagator krylov without --tolerance (block 
 # below ~1e-14 the rounding of thousands of recurrence terms (≈ 1e-16 each) dominates; a
 # tolerance of 1 or more asks for nothing
 TOLERANCE_RANGE = (1e-14, 1.0)
-
-
-class WorkLimitError(InputError):
-    """A run whose predicted work exceeds the work limit (one-line message)."""
-
-
-def work_limit() -> float:
-    """The flops-equivalent limit: ``CURVEDSPIN_WORK_LIMIT`` if set (a positive number), else
-    DEFAULT_WORK_LIMIT."""
-    text = os.environ.get(WORK_ENV)
-    if text is None:
-        return DEFAULT_WORK_LIMIT
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise InputError(f"{WORK_ENV}={text[:40]!r}: expected a positive number of "
-                         "flops (e.g. 1e12)")
-    return value
 
 
 def check_tolerance(tolerance: float | None) -> None:

@@ -25,7 +25,7 @@ from curvedspin.classical.surfaces import make_surface, resolve_params, surface_
 from .discretisations import METHODS, default_resolution, discretise
 from .discretisations.axisym import axisym_spectrum, is_axisymmetric
 from .exact import flat_torus_eigenvalues, sphere_eigenvalues
-from .fields import Fields, discretisation_args, make_fields
+from .fields import Fields, check_field_flux, discretisation_args, make_fields
 from .memory import check_fits
 from .spectrum import DENSE_LIMIT, Multiplet, group_multiplets, lowest_eigenpairs
 from .spin import parse_spin
@@ -247,6 +247,10 @@ def solve_spectrum(surface: str | Manifold | RevolutionProfile = "sphere", *,
         if manifold is None:
             manifold = make_surface(surface, values)
     meth = resolve_method(method, manifold)
+    if manifold is not None:
+        # a varying field's flux bounded as a uniform one's, before any solve (a mesh
+        # file's is checked on its triangles once read)
+        check_field_flux(fields, manifold, hbar=hbar)
     if meth == "axisym":
         res = _solve_axisym(manifold, s, k, resolution, hbar, mass, spin_structure, t0,
                             fields)
@@ -335,7 +339,14 @@ def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: st
         surface_mesh = read_mesh(mesh)
         timings["read_s"] = time.perf_counter() - tr
         check_fits(None, "mesh", None, k, dof=surface_mesh.n_vertices, spin=s,
-                   report=memory_report)
+                   report=memory_report, faces=len(surface_mesh.faces),
+                   intrinsic=mesh_operator == "intrinsic")
+        if fields is not None and fields.field is not None:
+            corners = surface_mesh.vertices[surface_mesh.faces]
+            areas = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0],
+                                                  corners[:, 2] - corners[:, 0]), axis=1)
+            check_field_flux(fields, None, hbar=hbar, points=corners.mean(axis=1),
+                             areas=areas)
         bundle = mesh_bundle(surface_mesh, **discretisation_args(fields, hbar, mass),
                              intrinsic=mesh_operator == "intrinsic")
         res = None
@@ -409,6 +420,7 @@ def _solve_axisym(manifold: Manifold | RevolutionProfile, s: Fraction, k: int,
                   resolution: int | None, hbar: float, mass: float,
                   spin_structure: str | None, t0: float,
                   fields: Fields | None = None) -> SpectrumResult:
+    _check_axisym_work(manifold, s, k, resolution, fields, hbar)
     t1 = time.perf_counter()
     ax = axisym_spectrum(manifold, s, k, hbar=hbar, mass=mass, resolution=resolution,
                          spin_structure=spin_structure or "pp",
@@ -431,3 +443,24 @@ def _solve_axisym(manifold: Manifold | RevolutionProfile, s: Fraction, k: int,
         timings={"assemble_s": t1 - t0, "solve_s": t2 - t1},
         info={"m": ax.m, "blocks": len(ax.blocks), "spin_structure": ax.spin_structure},
     )
+
+
+def _check_axisym_work(manifold: Manifold | RevolutionProfile, s: Fraction, k: int,
+                       resolution: int | None, fields: Fields | None, hbar: float) -> None:
+    """Refuse, with the numbers, an axisym solve whose work is absurd (k = 10⁴ and beyond:
+    the block count and basis size grow like √k, the work like k²): the cost model of
+    :func:`curvedspin.quantum.work.axisym_operations`, on the profile the solver reads."""
+    from .discretisations.axisym_basis import revolution_profile
+    from .fields import field_flux_estimate
+    from .work import axisym_operations, check_work
+
+    try:
+        profile = revolution_profile(manifold)
+    except InputError:
+        return                        # not a surface of revolution: the solver says so
+    charge = 0.0
+    if fields is not None and fields.magnetic:
+        charge = field_flux_estimate(fields, profile, hbar=hbar)[2]
+    ops, blocks, n = axisym_operations(profile, s, k, resolution, charge_range=charge)
+    check_work(ops, f"axisym with k = {k} (about {blocks:,} azimuthal blocks of {n} basis "
+               "functions)", params=("k", "resolution"), advice="lower k or resolution")

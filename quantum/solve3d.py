@@ -143,6 +143,7 @@ def solve_space(space: str = "s3", *, params: Mapping[str, str | float] | None =
     if not (math.isfinite(hbar) and math.isfinite(mass) and hbar > 0 and mass > 0):
         raise InputError("hbar and mass must be positive numbers")
     values = resolve_space_params(space, params)
+    _check_sizes(space, values)
     if method == "auto":
         method = "spectral" if space in SPECTRAL_SPACES else "grid"
     if method not in SPACE_METHODS:
@@ -182,6 +183,23 @@ def solve_space(space: str = "s3", *, params: Mapping[str, str | float] | None =
     res.multiplets = group_multiplets(res.eigenvalues, GROUP_RTOL_3D[method])
     res.timings["total_s"] = time.perf_counter() - t0
     return res
+
+
+# the geometry's numbers (radii, lengths, the squashing), as ħ and m on the command line:
+# beyond these their squares and inverses, which set the levels, leave the float range
+# (radius = 1e-300: 1/R² divided by zero)
+_SIZE_RANGE = (1e-100, 1e100)
+
+
+def _check_sizes(space: str, values: Mapping) -> None:
+    """Refuse a numeric parameter of the space outside ±1e-100 … 1e100 (zero is the
+    parameter checks' to judge)."""
+    lo, hi = _SIZE_RANGE
+    for key, value in values.items():
+        if isinstance(value, int | float) and not isinstance(value, bool) and value != 0 \
+                and not lo <= abs(value) <= hi:
+            raise InputError(f"{space}: parameter {key} = {value:g} must be between {lo:g} "
+                             f"and {hi:g} in size", params=("params",))
 
 
 def _space(name: str, items: tuple):
@@ -256,8 +274,17 @@ def _solve_grid(manifold, j: Fraction, k: int, n: int | None, spin_structure: st
     if n is None:
         n = DEFAULT_RESOLUTION_3D if reduced else DEFAULT_RESOLUTION_SPARSE
     shape = grid3d_shape(manifold, n)
-    axes = chart_axes(manifold, shape, spin_structure)
     dim = int(2 * j) + 1
+    if reduced:
+        from .work import bloch_grid_operations, check_work
+
+        # before the axes are built: the blocks' memory is small, but every node of the
+        # whole grid is visited (the probe's axes: the invariant ones are among them)
+        check_work(bloch_grid_operations(shape, reduced, dim, k),
+                   f"grid {shape[0]}x{shape[1]}x{shape[2]} ({math.prod(shape) * dim:,} "
+                   "unknowns, Bloch-reduced)", params=("resolution",),
+                   advice="lower resolution")
+    axes = chart_axes(manifold, shape, spin_structure)
     if reduced:
         reduced = invariant_axes(manifold, axes)
     info: dict = {"dimension": 3, "components": dim, "shape": shape,

@@ -148,6 +148,12 @@ def run(args: argparse.Namespace) -> int:
     if M.dim != 2:
         raise UsageError(f"surface {args.surface!r} is not two-dimensional")
     start = check_start(M, args.at)
+    from curvedspin.quantum.work import check_trajectory_work
+
+    check_trajectory_work(M, initial_velocity(args.heading, args.speed), args.spin,
+                          args.t_end, args.samples, args.integrator, args.mass,
+                          fields={"charge": args.charge, "flux": args.flux,
+                                  "field": args.field, "potential": args.potential})
     with terminal_progress(f"{args.surface}: trajectory", args.quiet) as report:
         traj = integrate(M, start, initial_velocity(args.heading, args.speed), args.spin,
                          args.t_end, samples=args.samples, form=args.form, mass=args.mass,

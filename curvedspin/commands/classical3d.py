@@ -55,6 +55,10 @@ def run_space(args: argparse.Namespace) -> int:
         raise UsageError("--spin-vector: the components must be finite")
     M = _space(args.space, tuple(sorted(dict(args.param).items())))
     start = check_start(M, args.at)
+    from curvedspin.quantum.work import check_trajectory_work
+
+    check_trajectory_work(M, v, spin_from_vector(s), args.t_end, args.samples,
+                          args.integrator, args.mass, fields={"potential": args.potential})
     with terminal_progress(f"{args.space}: trajectory", args.quiet) as report:
         traj = integrate(M, start, v, spin_from_vector(s), args.t_end, samples=args.samples,
                          form=args.form, mass=args.mass, method=args.integrator,

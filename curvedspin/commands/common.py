@@ -347,7 +347,10 @@ MAX_THREADS = 1024
 # spectrum's scale, and the packet's wavenumber its needed resolution: beyond these no run
 # is feasible, and the solvers' own checks would meet numbers too large to print)
 MAGNITUDES = {"flux": 500, "charge": 1e6, "xi": 1e6, "wavenumber": 1e6, "wavevector": 1e6,
-              "width": 1e6, "speed": 1e6, "velocity": 1e6, "spin_vector": 1e6}
+              "width": 1e6, "speed": 1e6, "velocity": 1e6, "spin_vector": 1e6,
+              # an angle in radians: beyond 1e6 its rounding (ulp 1e-10 there) grows, and at
+              # 1e308 the direction is noise
+              "heading": 1e6}
 
 
 def _spin_number(value: object) -> float | None:

@@ -171,6 +171,7 @@ def run(args: argparse.Namespace) -> int:
     elif method == "axisym" and not is_axisymmetric(manifold):
         raise UsageError(f"--method axisym needs a surface of revolution; {args.surface} is "
                          "not one: use grid or mesh")
+    _check_work(args, manifold, fields)
     t0 = time.perf_counter()
     snapshots = 8 if args.movie is not None else 1
     # the grid/mesh packet is gaussian_packet's: an under-resolved one warns (one line)
@@ -198,6 +199,28 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(_table(summary))
     return 0
+
+
+def _check_work(args: argparse.Namespace, manifold, fields) -> None:
+    """Before the run: a varying field's flux (bounded as a uniform one's), and the work of
+    the classical orbit with its ensemble (one batched system of --ensemble members, at the
+    speed ħk/m) and of the ensemble's recorded paths (--samples positions each)."""
+    from curvedspin.quantum.fields import check_field_flux
+    from curvedspin.quantum.spin import parse_spin
+    from curvedspin.quantum.work import check_trajectory_work, check_work, ensemble_operations
+
+    check_field_flux(fields, manifold, hbar=args.hbar)
+    speed = args.hbar * abs(args.wavenumber) / args.mass
+    classical = {"charge": fields.charge if fields.magnetic else None, "flux": fields.flux,
+                 "field": fields.field, "potential": fields.potential, "hbar": args.hbar}
+    ops = check_trajectory_work(manifold, (speed, 0.0), float(parse_spin(args.spin)),
+                                args.t_end, args.samples, "dop853", args.mass,
+                                fields=classical, members=args.ensemble,
+                                what=f"the classical orbit and its {args.ensemble:,} "
+                                "ensemble members")
+    check_work(ops + ensemble_operations(args.ensemble, args.samples),
+               f"the classical ensemble ({args.ensemble:,} members x {args.samples:,} "
+               "samples)", params=("ensemble", "samples"), advice="fewer members or samples")
 
 
 def run_space(args: argparse.Namespace) -> int:

@@ -31,7 +31,6 @@ import threading
 import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 
 from curvedspin.classical.errors import CurvedspinError
@@ -47,9 +46,11 @@ from .common import (
     progress,
     surface_param,
 )
+from .sweep_cost import _manifold, check_sweep_work, job_operations  # noqa: F401 — re-exported
 
 __all__ = ["COLUMNS", "Job", "expand_grid", "load_spec", "run_job", "run_sweep", "SweepStats",
-           "read_table", "plot_convergence", "register", "run"]
+           "read_table", "plot_convergence", "register", "run", "job_operations",
+           "check_sweep_work"]
 
 COLUMNS = ("key", "surface", "params", "spin", "method", "resolution", "k", "dof", "level",
            "energy", "exact", "rel_error", "assemble_s", "solve_s", "status", "error")
@@ -101,8 +102,13 @@ _MAX_SPEC_BYTES = 1 << 20
 def load_spec(path: Path) -> dict:
     """A JSON or TOML spec: keys ``surface, params, spin, method, resolution, k`` (scalars or
     lists; ``params`` a table or a list of tables)."""
+    import stat
+
     try:
-        size = path.stat().st_size
+        info = path.stat()
+        if not stat.S_ISREG(info.st_mode):      # a fifo or /dev/zero would never end
+            raise UsageError(f"--spec {path}: not a regular file")
+        size = info.st_size
         if size > _MAX_SPEC_BYTES:
             raise UsageError(f"--spec {path}: {size:,} bytes, more than a specification "
                              f"needs (at most {_MAX_SPEC_BYTES:,})")
@@ -131,15 +137,6 @@ def load_spec(path: Path) -> dict:
         raise UsageError(f"--spec {path}: unknown key(s) {', '.join(sorted(unknown))} (known: "
                          "surface, params, spin, method, resolution, k)")
     return spec
-
-
-@lru_cache(maxsize=32)
-def _manifold(surface: str, params: tuple[tuple[str, str], ...]):
-    """The surface, built once per worker process: its symbolic geometry (sympy) costs
-    about a second, more than a small job's solve."""
-    from curvedspin.classical.surfaces import make_surface
-
-    return make_surface(surface, dict(params))
 
 
 def run_job(job: Job, hbar: float = 1.0, mass: float = 1.0) -> dict:
@@ -284,6 +281,7 @@ def _connect(scheduler: str | None, workers: int):
 
     # the nanny's shutdown chatter ("still alive after 4 seconds, killing") is not news
     logging.getLogger("distributed").setLevel(logging.ERROR)
+    _quiet_resource_tracker()
     # the nannies and workers start with Ctrl-C ignored (inherited): the interrupt is the
     # command's to handle, and the cluster is closed by it; workers that also took it would
     # each print a traceback
@@ -293,6 +291,32 @@ def _connect(scheduler: str | None, workers: int):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=logging.CRITICAL)
     return Client(cluster), cluster
+
+
+def _quiet_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker with its stderr on /dev/null. It is a process
+    of its own, shared by the workers, that outlives an interrupted command: after a second
+    Ctrl-C (exit 130 at once, no cluster shutdown) it reported the workers' queues' semaphores
+    as "leaked" (two lines on the terminal, after the command's one line); it still cleans
+    them up."""
+    import os
+    import sys
+
+    try:
+        from multiprocessing import resource_tracker
+    except ImportError:          # pragma: no cover - platforms without it
+        return
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        sys.stderr.flush()
+        saved = os.dup(2)
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, 2)
+            resource_tracker.ensure_running()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            os.close(null)
 
 
 @contextlib.contextmanager
@@ -377,6 +401,20 @@ def _as_list(value) -> list:
     return list(value) if isinstance(value, list | tuple) else [value]
 
 
+def _check_resolutions(resolutions: Sequence, methods: Sequence[str]) -> None:
+    """Every resolution an integer from 1 to the largest any of the sweep's methods takes
+    (a global mistake, refused before the cluster starts, not one error row per job)."""
+    from curvedspin.quantum.discretisations import _MAX_RESOLUTION
+
+    top = max(v for key, v in _MAX_RESOLUTION.items() if key.split("-")[0] in methods)
+    for res in resolutions:
+        if res is None:
+            continue
+        if isinstance(res, bool) or not isinstance(res, int) or not 1 <= res <= top:
+            raise UsageError(f"--resolution {str(res)[:40]}: an integer from 1 to {top:,} "
+                             f"for method {'/'.join(methods)}")
+
+
 def run(args: argparse.Namespace) -> int:
     from curvedspin.classical.surfaces import resolve_params
     from curvedspin.quantum.spin import parse_spin
@@ -400,6 +438,7 @@ def run(args: argparse.Namespace) -> int:
     for m in methods:
         if m not in METHOD_CHOICES:
             raise UsageError(f"unknown method {m!r} (known: {', '.join(METHOD_CHOICES)})")
+    _check_resolutions(resolutions, methods)
     if isinstance(k, bool) or not isinstance(k, int) or k < 1:
         raise UsageError(f"--k must be a positive integer, got {k}")
     if args.workers < 1:
@@ -412,6 +451,10 @@ def run(args: argparse.Namespace) -> int:
     for surf in surfaces:   # global mistakes fail the command; per-job ones become rows
         for p in params:
             resolve_params(surf, p)
+    size = len(surfaces) * len(params) * len(spins) * len(methods) * len(resolutions)
+    if size > MAX_JOBS:         # before expanding (and normalising) a huge product
+        raise UsageError(f"the sweep has up to {size:,} jobs, more than {MAX_JOBS:,}: fewer "
+                         "values on its axes")
     try:
         jobs = expand_grid(surfaces, params, spins, methods, resolutions, k)
     except (TypeError, ValueError) as exc:
@@ -419,6 +462,7 @@ def run(args: argparse.Namespace) -> int:
     if len(jobs) > MAX_JOBS:
         raise UsageError(f"the sweep has {len(jobs):,} jobs, more than {MAX_JOBS:,}: fewer "
                          "values on its axes")
+    check_sweep_work(jobs)
     stats = run_sweep(jobs, args.out, scheduler=args.scheduler, workers=args.workers,
                       retry_failed=args.retry_failed, quiet=args.quiet)
     if args.plot is not None:

@@ -137,6 +137,12 @@ def test_invalid_utf8_argv_from_a_subprocess(tmp_path):
 
     (["compare", "--at", "1", "1", "--width", "0.3", "--t-end", "1", "--ensemble",
       str(10**9), "--quiet"], "--ensemble"),
+    # a fresh robustness run: a 3D space's radius whose square underflows (a traceback)
+    (["--space", "s3", "--param", "radius=1e-300", "--k", "2", "--quiet"], "radius"),
+    (["--space", "berger", "--param", "eps=1e300", "--k", "2", "--quiet"], "eps"),
+    # and a heading whose direction is rounding noise (accepted before)
+    (["classical", "--spin", "1", "--heading", "1e308", "--speed", "1", "--at", "1", "1",
+      "--t-end", "1", "--quiet"], "--heading"),
 ])
 def test_absurd_numbers_are_refused_before_any_work(capsys, tmp_path, argv, match):
     refused(capsys, tmp_path, [*argv, "--out", "OUT/x.npz"], match)
@@ -230,6 +236,36 @@ def test_ctrl_c_in_a_sweep_prints_no_worker_tracebacks(tmp_path):
     assert elapsed < 20
 
 
+@pytest.mark.slow
+def test_a_second_ctrl_c_in_a_sweep_is_quiet_and_leaves_no_workers(tmp_path):
+    """Two Ctrl-C while a dask sweep runs jobs (the second while the cluster is closing):
+    exit 130, the one line, no worker traceback or distributed log line, and no worker
+    process left running once the command has exited. The signals are sent once the first
+    job has written the CSV, so the cluster is up (its start-up runs with Ctrl-C ignored,
+    for the workers to inherit)."""
+    psutil = pytest.importorskip("psutil")
+    pytest.importorskip("distributed")
+    table = tmp_path / "s.csv"
+    argv = [*CLI, "sweep", "--surface", "sphere", "--spin", "0", "1", "2", "--method", "mesh",
+            "--resolution", "7", "--k", "30", "--out", str(table), "--quiet"]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 90
+    while not table.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+    children = psutil.Process(proc.pid).children(recursive=True)
+    assert proc.poll() is None and len(children) >= 2, proc.communicate()
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    err = err.decode()
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert err.splitlines() == ["curvedspin: interrupted"], err
+    # the nannies watch their parent and stop their workers: the heartbeat's time
+    _, alive = psutil.wait_procs(children, timeout=15)
+    assert not alive, alive
+
+
 @pytest.mark.parametrize("content", [b"\xff\xfe\x00binary", bytes(range(256)),
                                      b"[" * 100_000, b"{}" + b" " * (2 << 20)])
 def test_binary_or_huge_sweep_specifications(capsys, tmp_path, content):
@@ -248,6 +284,25 @@ def test_absurd_sweep_specifications(capsys, tmp_path):
                 match)
     refused(capsys, tmp_path, ["sweep", "--surface", "sphere", "--workers", "100000",
                                "--out", "OUT/s.csv"], "--workers")
+    # a resolution no method takes is the sweep's mistake, not one error row per job
+    for text in ('{"resolution": [-5]}', '{"resolution": [1.5], "method": "grid"}',
+                 '{"resolution": [1e308]}'):
+        spec.write_text(text)
+        refused(capsys, tmp_path, ["sweep", "--spec", str(spec), "--out", "OUT/s.csv"],
+                "--resolution")
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "directory"])
+def test_sweep_specifications_that_are_not_regular_files(capsys, tmp_path, kind):
+    """A fifo or /dev/zero would be read for ever: refused before reading."""
+    path = {"device": Path("/dev/zero"), "fifo": tmp_path / "spec.json",
+            "directory": tmp_path / "d.json"}[kind]
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "directory":
+        path.mkdir()
+    refused(capsys, tmp_path, ["sweep", "--spec", str(path), "--out", "OUT/s.csv"],
+            "--spec")
 
 
 # ---------------------------------------------------------------------- 6. strict JSON
@@ -314,8 +369,10 @@ def test_library_warnings_of_a_successful_run_are_one_line_each(capsys, monkeypa
 
 
 @pytest.mark.parametrize("argv", [
+    # cn: its factorisation is the memory under test (the default propagator's work
+    # estimate refuses this grid first, on its products)
     ["evolve", "--at", "1", "0.5", "--width", "0.2", "--t-end", "0.01", "--samples", "3",
-     "--resolution", "2048"],
+     "--resolution", "2048", "--propagator", "cn"],
     ["evolve", "--at", "1", "0.5", "--width", "0.2", "--t-end", "0.01", "--samples", "3",
      "--method", "mesh", "--resolution", "12"],
     ["compare", "--at", "1", "0.5", "--width", "0.2", "--wavenumber", "5", "--t-end", "0.01",
