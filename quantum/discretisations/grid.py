@@ -83,10 +83,21 @@ def spin_structure_lifts(manifold: Manifold, spin_structure: str | None) -> tupl
     The two letters give the periodicity of spinors round the u¹ and u² loops in the
     coordinate frame: 'p' periodic, 'a' antiperiodic. A chart with a pole has a unique
     spin structure (the frame's winding round the pole fixes the u² lift); a non-periodic u¹
-    (a boundary) has no u¹ loop. ``None`` is the default: "pp" where there is a choice.
+    (a boundary) has no u¹ loop. ``None`` is the default: "pp" where there is a choice, and
+    "pa" (the only one accepted) with walls at both ends of u¹.
     """
     m = manifold
     has_pole = not m.periodic[0] and any(_is_pole(m, e) for e in m.domain[0])
+    if not m.periodic[0] and not has_pole:
+        # walls at both ends of u¹ (an annulus, a cylinder): the structure that extends over
+        # a cap, as the azimuthal-block solver takes it — antiperiodic round u² in the
+        # coordinate frame, which turns once round the loop (the one R² induces on an annulus)
+        if spin_structure not in (None, "pa"):
+            raise GridError("a surface with walls at both ends takes the spin structure that "
+                            "extends over a cap ('pa' in the coordinate frame, as the axisym "
+                            "method): leave spin_structure at its default",
+                            params=("spin_structure",))
+        spin_structure = "pa"
     if spin_structure is None:
         spin_structure = "pp"
     elif spin_structure not in SPIN_STRUCTURES:

@@ -156,6 +156,37 @@ def _coordinate_frame_angles(mesh: SurfaceMesh, manifold: Manifold) -> np.ndarra
     return np.angle(z)
 
 
+def _cap_structure(manifold: Manifold, mesh: SurfaceMesh, bundle: DiscreteBundle,
+                   spin_structure: str | None) -> DiscreteBundle:
+    """Walls at both ends of u¹ (an annulus): the spin structure that extends over a cap,
+    antiperiodic round the u² loop in the coordinate frame — the grid's and the axisym
+    method's (:func:`~.grid.spin_structure_lifts`); the dual-tree lift of the mesh may have
+    given the other one."""
+    from dataclasses import replace
+
+    if spin_structure not in (None, "pa"):
+        raise GridError("a surface with walls at both ends takes the spin structure that "
+                        "extends over a cap ('pa' in the coordinate frame, as the axisym "
+                        "method): leave spin_structure at its default",
+                        params=("spin_structure",))
+    if not bundle.spinor_ok:
+        return bundle
+    n2 = int(np.unique(np.round(mesh.coords[:, 1], 12)).size)   # rows × n2, row-major
+    rows = mesh.n_vertices // n2
+    beta = _coordinate_frame_angles(mesh, manifold)
+    # an interior row: the walls' rows are Dirichlet nodes, whose edges' transports are
+    # never used (the dual-tree lift may leave them at another parity)
+    loop = np.arange(n2) + (rows // 2) * n2
+    if _loop_parity(bundle, beta, loop) != 1:
+        bundle = replace(bundle, angles=_flip_across_seam(bundle, mesh, 1, (rows, n2)))
+    check_spin_structure(bundle)
+    if any(_loop_parity(bundle, beta, np.arange(n2) + r * n2) != 1
+           for r in {1, rows // 2, rows - 2}):
+        raise MeshError("could not set the spin structure on this mesh")
+    bundle.info["spin_structure"] = "pa"
+    return bundle
+
+
 def _loop_parity(bundle: DiscreteBundle, beta: np.ndarray, loop: np.ndarray) -> int:
     """Parity of the number of 2π turns of the lifted transport round a closed vertex loop,
     measured in the coordinate frame (0: spinors periodic round it, 1: antiperiodic)."""
@@ -175,10 +206,12 @@ def _loop_parity(bundle: DiscreteBundle, beta: np.ndarray, loop: np.ndarray) -> 
     return int(round((total - reduced) / (2 * math.pi))) % 2
 
 
-def _flip_across_seam(bundle: DiscreteBundle, mesh: SurfaceMesh, axis: int) -> np.ndarray:
+def _flip_across_seam(bundle: DiscreteBundle, mesh: SurfaceMesh, axis: int,
+                      shape: tuple[int, int] | None = None) -> np.ndarray:
     """Angles with +2π on every edge crossing the seam of coordinate ``axis`` (oriented):
-    flips the spin structure round the loops along that coordinate, keeps face holonomies."""
-    n1, n2 = mesh.shape
+    flips the spin structure round the loops along that coordinate, keeps face holonomies.
+    ``shape``: the vertex grid's, if the mesh has none (walls at both ends of u¹)."""
+    n1, n2 = mesh.shape if shape is None else shape
     idx = np.arange(n1 * n2).reshape(n1, n2)
     last, first = (idx[-1], idx[0]) if axis == 0 else (idx[:, -1], idx[:, 0])
     side = np.zeros(mesh.n_vertices, dtype=int)
@@ -235,6 +268,8 @@ def _with_spin_structure(manifold: Manifold, mesh: SurfaceMesh,
         raise GridError(f"unknown spin structure {spin_structure!r} (choose from "
                         f"{', '.join(SPIN_STRUCTURES)})")
     if not periodic:
+        if not any(_pole_ends(manifold)):
+            return _cap_structure(manifold, mesh, bundle, spin_structure)
         if spin_structure not in (None, "pp"):
             raise GridError("this surface has a unique spin structure here (poles or a "
                             "boundary): leave spin_structure at its default",
