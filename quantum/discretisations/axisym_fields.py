@@ -62,6 +62,8 @@ _SYMMETRY_RTOL = 1e-9      # relative φ-dependence of a formula allowed (roundi
 _T_CHECK = 513             # t samples (ends included) of the formula checks
 _PHI_CHECK = 7             # φ samples of the formula checks
 _CHEB_DEGREES = (64, 128, 256, 512, 1024, 2048, 4096)
+_CHEB_CHECK = 4096         # Chebyshev degree of the resolvability check of a formula
+_RESOLVABLE = 1e-6         # its last tenth relative to its largest coefficient (doc there)
 _CHEB_TAIL = 1e-14         # relative size of the last coefficients: converged
 # of the range of W: the sampled minimum's error, ≲ (h/L)²/4 ≈ 1.5e-8 of it for a smooth W
 # and ≲ h/2L ≈ 1.2e-4 at a kink (abs) with h = L/4096: 8× that
@@ -117,7 +119,35 @@ def surface_formula(text: str, surface: RevolutionProfile, what: str
     if np.max(np.abs(vals - vals[:, :1])) > _SYMMETRY_RTOL * scale:
         raise AxisymError(f"the {what} {text!r} depends on {v}: the axisymmetric solver "
                           "needs it to depend on " + u + " only; use --method grid or mesh")
+    _check_resolvable(lambda t: at(t, np.full(np.shape(t), p0)), surface, text, what, u)
     return lambda t: at(np.asarray(t, float), np.full(np.shape(t), p0))
+
+
+def _check_resolvable(f: Callable[[np.ndarray], np.ndarray], surface: RevolutionProfile,
+                      text: str, what: str, u: str) -> None:
+    """Refuse a formula that no polynomial basis resolves: its Chebyshev series on each
+    smooth piece of the t-range must decay. The last tenth of _CHEB_CHECK coefficients are
+    below _RESOLVABLE of the largest for anything with a bounded derivative (a kink: ~n⁻²,
+    ≈ 1e-7 here), not for a singularity inside the range (1/z at the sphere's equator: O(1)),
+    where the solver would double its basis and its quadrature for minutes."""
+    (t0, t1), _ = surface.domain
+    cuts = [t0, *sorted(b for b in getattr(surface, "breaks", ()) if t0 < b < t1), t1]
+    n = _CHEB_CHECK
+    x = np.cos(np.pi * np.arange(n + 1) / n)
+    for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+        vals = np.asarray(f(a + 0.5 * (b - a) * (x + 1)), float)
+        if not np.all(np.isfinite(vals)):
+            bad = a + 0.5 * (b - a) * (x[~np.isfinite(vals)][0] + 1)
+            raise AxisymError(f"the {what} {text!r} is not finite on the surface at "
+                              f"{u} = {bad:.6g}")
+        c = np.abs(np.fft.rfft(np.concatenate([vals, vals[-2:0:-1]])).real) / n
+        top = float(np.max(c)) or 1.0
+        tail = float(np.max(c[int(0.9 * n):]))
+        if tail > _RESOLVABLE * top:
+            raise AxisymError(f"the {what} {text!r} is singular or too rough on the surface "
+                              f"for the spectral method (its Chebyshev series in {u} does not "
+                              f"decay: {tail / top:.1g} of its largest term at degree {n}); "
+                              "use --method grid or mesh")
 
 
 # ---------------------------------------------------------------------------- curvature

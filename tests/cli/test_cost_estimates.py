@@ -235,3 +235,20 @@ def test_absurd_work_is_refused_at_the_default_budget(capsys, tmp_path, monkeypa
     monkeypatch.delenv("CURVEDSPIN_WORK_LIMIT", raising=False)
     line = refused(capsys, tmp_path, argv, match)
     assert "CURVEDSPIN_WORK_LIMIT" in line
+
+
+@pytest.mark.parametrize("potential", ["z**-1", "log(abs(z) + 1e-3)"])
+def test_a_formula_no_polynomial_resolves_is_refused_by_axisym(capsys, tmp_path, potential):
+    """A potential singular inside the t-range (1/z at the equator) made the spectral solver
+    double its basis and quadrature for minutes; its Chebyshev series does not decay, and it
+    is refused at once (a kink, abs(z), is resolvable and runs)."""
+    refused(capsys, tmp_path, ["--method", "axisym", "--k", "2", "--potential", potential,
+                               "--quiet"], "singular or too rough")
+
+
+def test_a_kinked_formula_still_runs_by_axisym(capsys):
+    from curvedspin.cli import main
+
+    assert main(["--method", "axisym", "--k", "2", "--potential", "abs(z)", "--quiet",
+                 "--json"]) == 0
+    capsys.readouterr()
