@@ -37,7 +37,7 @@ _finite = finite_number
 
 __all__ = ["Fields", "ORDERINGS", "make_fields", "NO_FIELDS", "evaluate_formula",
            "parse_field_formula", "discretisation_args", "field_flux_estimate",
-           "check_field_flux", "MAX_FLUX_QUANTA"]
+           "check_field_flux", "check_mesh_field_flux", "MAX_FLUX_QUANTA"]
 
 ORDERINGS = ("laplace", "dacosta")
 
@@ -232,6 +232,17 @@ def _embedding(surface: object, U: np.ndarray, V: np.ndarray) -> np.ndarray | No
     if X.shape == (3, len(U)):
         X = X.T
     return X if X.shape == (len(U), 3) else None
+
+
+def check_mesh_field_flux(fields: Fields | None, mesh, *, hbar: float = 1.0) -> float:
+    """:func:`check_field_flux` of a field formula on a triangle mesh (its faces' centroids
+    and areas); 0 without one."""
+    if fields is None or fields.field is None:
+        return 0.0
+    corners = mesh.vertices[mesh.faces]
+    areas = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0],
+                                          corners[:, 2] - corners[:, 0]), axis=1)
+    return check_field_flux(fields, None, hbar=hbar, points=corners.mean(axis=1), areas=areas)
 
 
 def check_field_flux(fields: Fields, surface: object, *, hbar: float = 1.0,

@@ -240,6 +240,10 @@ def evolve_packet(space: str | Manifold = "sphere", *, params: Mapping | None = 
             raise InputError("at takes the two surface coordinates, got "
                              f"{len(next(p for p in packet_centres(sup, at) if len(p) != 2))} "
                              "numbers")
+    if manifold is not None:
+        from .fields import check_field_flux
+
+        check_field_flux(fields, manifold, hbar=hbar)   # a varying field's, before any work
     times = np.linspace(0.0, t_end, samples)
     snaps = snapshot_indices(samples, snapshots)
     t0 = time.perf_counter()
@@ -305,6 +309,9 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
                              "gets the spin structure of its dual spanning tree")
         meth = "mesh"
         surface_mesh = read_mesh(mesh)
+        from .fields import check_mesh_field_flux
+
+        check_mesh_field_flux(fields, surface_mesh, hbar=hbar)
         _check_evolution_memory(None, "mesh", None, spin, propagator, len(snaps),
                                 surface_mesh.n_vertices, states=states)
         bundle = mesh_bundle(surface_mesh, **field_args,

@@ -25,7 +25,13 @@ from curvedspin.classical.surfaces import make_surface, resolve_params, surface_
 from .discretisations import METHODS, default_resolution, discretise
 from .discretisations.axisym import axisym_spectrum, is_axisymmetric
 from .exact import flat_torus_eigenvalues, sphere_eigenvalues
-from .fields import Fields, check_field_flux, discretisation_args, make_fields
+from .fields import (
+    Fields,
+    check_field_flux,
+    check_mesh_field_flux,
+    discretisation_args,
+    make_fields,
+)
 from .memory import check_fits
 from .spectrum import DENSE_LIMIT, Multiplet, group_multiplets, lowest_eigenpairs
 from .spin import parse_spin
@@ -341,12 +347,7 @@ def _solve_bundle(manifold: Manifold | None, mesh: str | Path | None, method: st
         check_fits(None, "mesh", None, k, dof=surface_mesh.n_vertices, spin=s,
                    report=memory_report, faces=len(surface_mesh.faces),
                    intrinsic=mesh_operator == "intrinsic")
-        if fields is not None and fields.field is not None:
-            corners = surface_mesh.vertices[surface_mesh.faces]
-            areas = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0],
-                                                  corners[:, 2] - corners[:, 0]), axis=1)
-            check_field_flux(fields, None, hbar=hbar, points=corners.mean(axis=1),
-                             areas=areas)
+        check_mesh_field_flux(fields, surface_mesh, hbar=hbar)
         bundle = mesh_bundle(surface_mesh, **discretisation_args(fields, hbar, mass),
                              intrinsic=mesh_operator == "intrinsic")
         res = None

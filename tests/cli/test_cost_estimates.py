@@ -252,3 +252,8 @@ def test_a_kinked_formula_still_runs_by_axisym(capsys):
     assert main(["--method", "axisym", "--k", "2", "--potential", "abs(z)", "--quiet",
                  "--json"]) == 0
     capsys.readouterr()
+
+
+def test_evolve_checks_a_varying_fields_flux_first(capsys, tmp_path):
+    refused(capsys, tmp_path, ["evolve", "--at", "1", "1", "--width", "0.3", "--t-end", "0.1",
+                               "--field", "1000*z", "--quiet"], "quanta")
