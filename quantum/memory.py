@@ -69,7 +69,13 @@ MEMORY_ENV = "CURVEDSPIN_MEMORY_LIMIT"
 def memory_limit_variable() -> float | None:
     """The byte count of ``CURVEDSPIN_MEMORY_LIMIT`` (None when unset); anything but a
     positive finite number (``2e9``; a unit suffix is not understood) is an InputError."""
-    text = os.environ.get(MEMORY_ENV)
+    return positive_variable(MEMORY_ENV, "bytes", "2e9")
+
+
+def positive_variable(name: str, unit: str, example: str) -> float | None:
+    """The environment variable ``name`` as a positive finite number (None when unset); any
+    other value is an InputError naming the ``unit`` and an ``example``."""
+    text = os.environ.get(name)
     if text is None:
         return None
     try:
@@ -77,8 +83,8 @@ def memory_limit_variable() -> float | None:
     except ValueError:
         value = math.nan
     if not (math.isfinite(value) and value > 0):
-        raise InputError(f"{MEMORY_ENV}={text[:40]!r}: expected a positive number of bytes "
-                         "(e.g. 2e9)")
+        raise InputError(f"{name}={text[:40]!r}: expected a positive number of {unit} "
+                         f"(e.g. {example})")
     return value
 
 

@@ -24,7 +24,6 @@ README and the docs is orders of magnitude below the budget.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -57,17 +56,10 @@ class WorkLimitError(InputError):
 def work_limit() -> float:
     """The budget in operations: ``CURVEDSPIN_WORK_LIMIT`` if set (a positive number; anything
     else is an InputError, as for the memory variable), else :data:`DEFAULT_WORK_LIMIT`."""
-    text = os.environ.get(WORK_ENV)
-    if text is None:
-        return DEFAULT_WORK_LIMIT
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise InputError(f"{WORK_ENV}={text[:40]!r}: expected a positive number of "
-                         "operations (e.g. 1e12)")
-    return value
+    from .memory import positive_variable
+
+    value = positive_variable(WORK_ENV, "operations", "1e12")
+    return DEFAULT_WORK_LIMIT if value is None else value
 
 
 def check_work(operations: float, what: str, *, params: Sequence[str] = (),
