@@ -439,7 +439,8 @@ def _solve_axisym(manifold: Manifold | RevolutionProfile, s: Fraction, k: int,
     area = np.repeat(profile.volume_element_at(tt) * ((b - a) * (d - c) / (nt * nphi)), nphi)
     return SpectrumResult(
         surface="", params={}, spin=s, method="axisym", resolution=ax.resolution,
-        dof=ax.resolution * len(ax.blocks), eigenvalues=ax.eigenvalues, eigenvectors=vec,
+        # the blocks' own basis sizes: with spectral elements (a C¹ joint) they are not n
+        dof=sum(int(np.shape(v[1])[0]) for v in ax.blocks.values()), eigenvalues=ax.eigenvalues, eigenvectors=vec,
         xyz=profile.embed(T, P).reshape(-1, 3), areas=area, multiplets=[],
         timings={"assemble_s": t1 - t0, "solve_s": t2 - t1},
         info={"m": ax.m, "blocks": len(ax.blocks), "spin_structure": ax.spin_structure},
