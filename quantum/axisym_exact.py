@@ -118,9 +118,14 @@ class AxisymExact:
             psi0 = self._to_gauge(psi0, T, P, packet_centre, fields, hbar)
         self._phase = np.exp(-1j * np.outer(np.array([float(m) for m in self.ms]), self.phi))
         tw, sign = self._chart_t(self.t, spin_structure)
-        self.F = {m: sign[:, None] * f for m, f in
-                  zip(self.ms, spec.block_functions_many([float(m) for m in self.ms], tw),
-                      strict=True)}
+        # one (n_m, n_t, n) array, filled in place; self.F holds views of it (no second
+        # copy by a stack: 335 MB at n = 217, 201 blocks and 960 samples)
+        Fs = None
+        for i, f in enumerate(spec.iter_block_functions([float(m) for m in self.ms], tw)):
+            if Fs is None:
+                Fs = np.empty((len(self.ms), *f.shape), dtype=f.dtype)
+            np.multiply(sign[:, None], f, out=Fs[i])
+        self.F = {m: Fs[i] for i, m in enumerate(self.ms)}
         self.E = {m: spec.blocks[m][0] for m in self.ms}
         self.a = self._project(psi0)
         total = float(np.sum(self.weights * np.abs(psi0) ** 2))
@@ -136,10 +141,11 @@ class AxisymExact:
                 keep = self.ms[lo:hi + 1]        # contiguous: moments pairs m with m − 1
                 self._phase = self._phase[lo:hi + 1]
                 self.ms = keep
+                Fs = Fs[lo:hi + 1]
                 self.F = {m: self.F[m] for m in keep}
                 self.E = {m: self.E[m] for m in keep}
                 self.a = {m: self.a[m] for m in keep}
-        self._Fs = np.stack([self.F[m] for m in self.ms])               # (n_m, n_t, n)
+        self._Fs = Fs                                                   # (n_m, n_t, n)
         self._Es = np.stack([self.E[m] for m in self.ms])               # (n_m, n)
         self._As = np.stack([self.a[m] for m in self.ms])               # (n_m, n)
         self._profile = self._profile_of(manifold)

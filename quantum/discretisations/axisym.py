@@ -167,18 +167,34 @@ class AxisymSpectrum:
     def block_functions_many(self, ms: list[float], t: np.ndarray) -> list[np.ndarray]:
         """``block_functions`` of several blocks at the same t, their bases evaluated
         together in batches of bounded size."""
+        return list(self.iter_block_functions(ms, t))
+
+    def iter_block_functions(self, ms: list[float], t: np.ndarray) -> Iterator[np.ndarray]:
+        """``block_functions_many`` one block at a time (a caller filling its own array
+        then holds one copy of them, not two).
+
+        Parameters
+        ----------
+        ms
+            The blocks' azimuthal numbers (computed blocks).
+        t
+            Points of the chart's t.
+
+        Yields
+        ------
+        numpy.ndarray
+            f_j(t) of block m, shape (len(t), N), in the order of ``ms``.
+        """
         keys = [Fraction(m).limit_denominator(2) for m in ms]
         missing = [k for k in keys if k not in self.blocks]
         if missing:
             raise AxisymError(f"block m = {missing[0]} was not computed")
         x = self._basis.to_x(np.ravel(t))
         size = max(1, _BATCH_ELEMENTS // (self._basis.size * max(len(x), 1)))
-        out = []
         for i in range(0, len(keys), size):
             chunk = keys[i:i + size]
-            out += [F @ self.blocks[key][1] for key, (F, _) in
-                    zip(chunk, self._basis.values_many(chunk, x), strict=True)]
-        return out
+            for key, (F, _) in zip(chunk, self._basis.values_many(chunk, x), strict=True):
+                yield F @ self.blocks[key][1]
 
     def evaluate(self, t: np.ndarray, phi: np.ndarray) -> np.ndarray:
         """ψ_n(t, φ) = f_n(t) e^{imφ}/√(2π) at the points, shape (npoints, k).

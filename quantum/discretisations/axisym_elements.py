@@ -56,6 +56,8 @@ if TYPE_CHECKING:
 __all__ = ["AxisymError", "PolynomialBasis", "jacobi_orthonormal", "assemble"]
 
 _MIN_ELEMENT = 16           # polynomials on an element, at least (a short element)
+_SHARED_ENTRIES = 8         # point sets whose m-free element values are kept (a few MiB each)
+_SHARED_BYTES = 1 << 24     # ... if their values take at most 16 MiB
 
 
 class AxisymError(InputError):
@@ -169,6 +171,37 @@ class PolynomialBasis:
         for pos, (_, k, j) in enumerate(order):
             self._cols[k][j] = self.n_el - 1 + pos
         self.size = sum(self.n_k) + self.n_el - 1
+        # an element without a pole has the same functions for every block: its values (per
+        # point set) and its K, M and scalar-term matrices (per grid) are computed once
+        self._shared_values: dict[tuple, tuple] = {}
+        self._shared_matrices: dict[tuple, tuple] = {}
+
+    def _m_free(self, k: int) -> bool:
+        """True when element k has no pole at its ends: its functions do not depend on m."""
+        return not ((k == 0 and self.ends[0] == "pole")
+                    or (k == self.n_el - 1 and self.ends[1] == "pole"))
+
+    def _element_shared(self, k: int, exps: np.ndarray, wts: np.ndarray, xi: np.ndarray,
+                        derivative: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """``_element``; for an element without a pole evaluated for one block and kept per
+        point set (values of shape (1, len(ξ), columns), read-only, broadcasting over the
+        blocks), since the recurrence of its n polynomials is the cost (337–402 calls for
+        201 blocks before)."""
+        if not self._m_free(k):
+            return self._element(k, exps, wts, xi, derivative)
+        key = (k, derivative, xi.tobytes())
+        hit = self._shared_values.get(key)
+        if hit is None:
+            hit = self._element(k, exps[:1], wts[:1], xi, derivative)
+            if hit[1].nbytes > _SHARED_BYTES:
+                return hit        # a large point set (a plot): keeping it would double memory
+            for a in hit:
+                if a is not None:
+                    a.setflags(write=False)
+            if len(self._shared_values) >= _SHARED_ENTRIES:
+                self._shared_values.pop(next(iter(self._shared_values)))
+            self._shared_values[key] = hit
+        return hit
 
     def exponents(self, m: Fraction) -> tuple[int, int]:
         """(e_1, e_0): the exponents of the factors (1 − x)^{e_1}(1 + x)^{e_0} at the last
@@ -272,7 +305,7 @@ class PolynomialBasis:
             sel, xi = self._local(x, k)
             if not sel.size:
                 continue
-            cols, Fk, dFk = self._element(k, exps, wts, xi, derivative)
+            cols, Fk, dFk = self._element_shared(k, exps, wts, xi, derivative)
             F[:, sel[:, None], cols[None, :]] = Fk
             if derivative:
                 dF[:, sel[:, None], cols[None, :]] = dFk
@@ -303,11 +336,24 @@ class PolynomialBasis:
             sel = np.arange(k * nq, (k + 1) * nq)          # the grid is element by element
             lo, hi = self.xb[k], self.xb[k + 1]
             xi = 2 * (x[sel] - lo) / (hi - lo) - 1
-            cols, Fk, dFk = self._element(k, exps, wts, xi, True)
+            ws = None if w is None else w[sel]
+            cols, Fk, dFk = self._element_shared(k, exps, wts, xi, True)
             ix = np.ix_(cols, cols)
+            if self._m_free(k):
+                # K, M and the scalar term's part of V are the same for every block
+                key = (k, nq)
+                if key not in self._shared_matrices:
+                    self._shared_matrices[key] = _kinetic_mass(Fk[0], dFk[0], wt[sel],
+                                                               rho[sel], sg[sel], ws)
+                Kk, Wk, Mk = self._shared_matrices[key]
+                for i, m in enumerate(ms):
+                    Vk = _potential(Fk[0], wt[sel], rho[sel], sg[sel], sig[sel], float(m), Wk)
+                    for total, part in zip(out[i], (Kk, Vk, Mk), strict=True):
+                        total[ix] += part
+                continue
             for i, m in enumerate(ms):
                 parts = assemble(Fk[i], dFk[i], wt[sel], rho[sel], sg[sel], sig[sel],
-                                 float(m), None if w is None else w[sel])
+                                 float(m), ws)
                 for total, part in zip(out[i], parts, strict=True):
                     total[ix] += part
         return out
@@ -350,9 +396,26 @@ def assemble(F: np.ndarray, dF: np.ndarray, wt: np.ndarray, rho: np.ndarray, sg:
     (K, V, M)
         Symmetric kinetic, potential and mass matrices.
     """
+    K, W, M = _kinetic_mass(F, dF, wt, rho, sg, w)
+    return K, _potential(F, wt, rho, sg, sig, m, W), M
+
+
+def _kinetic_mass(F: np.ndarray, dF: np.ndarray, wt: np.ndarray, rho: np.ndarray,
+                  sg: np.ndarray, w: np.ndarray | None
+                  ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """The m-independent parts of ``assemble``: symmetric K and M, and the scalar term's
+    matrix ∫ f_i f_j W ρ√g_tt dt unsymmetrised (None without W)."""
     K = (dF * (wt * rho / sg)[:, None]).T @ dF
-    V = (F * (wt * (m - sig) ** 2 * sg / rho)[:, None]).T @ F
-    if w is not None:
-        V = V + (F * (wt * w * rho * sg)[:, None]).T @ F
+    W = None if w is None else (F * (wt * w * rho * sg)[:, None]).T @ F
     M = (F * (wt * rho * sg)[:, None]).T @ F
-    return 0.5 * (K + K.T), 0.5 * (V + V.T), 0.5 * (M + M.T)
+    return 0.5 * (K + K.T), W, 0.5 * (M + M.T)
+
+
+def _potential(F: np.ndarray, wt: np.ndarray, rho: np.ndarray, sg: np.ndarray,
+               sig: np.ndarray, m: float, W: np.ndarray | None) -> np.ndarray:
+    """V of ``assemble`` for block m, the scalar term's matrix W (or None) added before
+    the symmetrisation (the order of the one-block sum, so the result is the same)."""
+    V = (F * (wt * (m - sig) ** 2 * sg / rho)[:, None]).T @ F
+    if W is not None:
+        V = V + W
+    return 0.5 * (V + V.T)
