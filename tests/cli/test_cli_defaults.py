@@ -106,7 +106,10 @@ def test_evolve_default_resolution_warns_with_the_cure(capsys):
     one warning line naming grid resolution 116 (which gives k·h = 0.249, see
     tests/unit/test_packets.py); --quiet silences it; a finer grid has none."""
     argv = ("evolve", "--spin", "0", "--at", "1.1", "0.7", "--wavenumber", "10", "--width",
-            "0.3", "--t-end", "0.02", "--samples", "3", "--json")
+            "0.3", "--t-end", "0.02", "--samples", "3", "--json",
+            # the warning is the subject, not the propagator: auto's accurate Chebyshev on
+            # the pole-stiff grid 128 takes ~2 min
+            "--propagator", "cn")
     code, out, err = _run(capsys, *argv)
     assert code == 0 and json.loads(out)["resolution"] == 64
     (m,) = _warnings(err)

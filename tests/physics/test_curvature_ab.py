@@ -79,6 +79,7 @@ def _wrap(f: float) -> float:
     return 0.5 - ((0.5 - f) % 1.0)
 
 
+@cache   # the symbolic Manifold and its frames take seconds of sympy: once per layout
 def _geometry(delta: str):
     sa, (x, y), r_arc, t_hit, r_outer, half = LAYOUTS[delta]
     alpha = math.asin(sa)
@@ -122,8 +123,9 @@ def _expected(delta: str, spin: float) -> float:
     return _wrap(-spin * (1 - sa))                 # −sδ/2π, δ = 2π(1 − sin α)
 
 
-# each takes 8-25 s of CPU (two or four exact runs; measured 27-83 s on the loaded machine)
-@pytest.mark.slow
+# the whole file: 38 s in one process on a quiet machine (the element cache and the cached
+# layouts; before them 27-83 s per test on the loaded machine), so the acceptance runs with
+# the fast tests too
 @pytest.mark.parametrize("delta, spin", [("pi/2", 0.5), ("pi/2", 1.0), ("pi/2", 2.0),
                                          ("pi", 2.0)])
 def test_fringe_shift_is_the_enclosed_curvature_flux(delta, spin):
