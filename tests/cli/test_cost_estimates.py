@@ -145,7 +145,8 @@ def test_a_varying_field_of_too_many_flux_quanta_is_refused(capsys, tmp_path, ar
     assert "quanta" in line
 
 
-def test_a_mesh_file_field_is_estimated_on_its_triangles(capsys, tmp_path):
+def _icosphere_off(tmp_path: Path) -> Path:
+    """The level-2 icosphere (162 vertices) as an OFF file."""
     from curvedspin.quantum.discretisations.mesh import icosphere
 
     mesh = icosphere(2)
@@ -154,6 +155,11 @@ def test_a_mesh_file_field_is_estimated_on_its_triangles(capsys, tmp_path):
     lines += [" ".join(f"{x:.17g}" for x in v) for v in mesh.vertices]
     lines += ["3 " + " ".join(map(str, f)) for f in mesh.faces]
     path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_a_mesh_file_field_is_estimated_on_its_triangles(capsys, tmp_path):
+    path = _icosphere_off(tmp_path)
     refused(capsys, tmp_path, ["--mesh", str(path), "--field", "1000*z", "--k", "4",
                                "--quiet"], "quanta")
 
@@ -202,15 +208,9 @@ def test_the_intrinsic_step_is_in_the_memory_estimate(monkeypatch):
 def test_the_estimate_covers_a_mesh_file_solve(tmp_path, monkeypatch):
     """A mesh file's solve reaches check_fits with its face count (the intrinsic default)."""
     from curvedspin.quantum import memory, solve
-    from curvedspin.quantum.discretisations.mesh import icosphere
     from curvedspin.quantum.solve import solve_spectrum
 
-    mesh = icosphere(2)
-    path = tmp_path / "ico.off"
-    lines = ["OFF", f"{len(mesh.vertices)} {len(mesh.faces)} 0"]
-    lines += [" ".join(f"{x:.17g}" for x in v) for v in mesh.vertices]
-    lines += ["3 " + " ".join(map(str, f)) for f in mesh.faces]
-    path.write_text("\n".join(lines) + "\n")
+    path = _icosphere_off(tmp_path)
     seen = []
 
     def spy(*args, **kwargs):
@@ -220,8 +220,8 @@ def test_the_estimate_covers_a_mesh_file_solve(tmp_path, monkeypatch):
     monkeypatch.setattr(solve, "check_fits", spy)
     solve_spectrum(mesh=path, spin=1, k=4)
     solve_spectrum(mesh=path, spin=1, k=4, mesh_operator="given")
-    assert [(kw["faces"], kw["intrinsic"]) for kw in seen] == [(len(mesh.faces), True),
-                                                               (len(mesh.faces), False)]
+    assert [(kw["faces"], kw["intrinsic"]) for kw in seen] == [(320, True),
+                                                               (320, False)]   # icosphere(2)
 
 
 @pytest.mark.parametrize("argv, match", [
