@@ -440,7 +440,8 @@ def _solve_axisym(manifold: Manifold | RevolutionProfile, s: Fraction, k: int,
     return SpectrumResult(
         surface="", params={}, spin=s, method="axisym", resolution=ax.resolution,
         # the blocks' own basis sizes: with spectral elements (a C¹ joint) they are not n
-        dof=sum(int(np.shape(v[1])[0]) for v in ax.blocks.values()), eigenvalues=ax.eigenvalues, eigenvectors=vec,
+        dof=sum(int(np.shape(v[1])[0]) for v in ax.blocks.values()),
+        eigenvalues=ax.eigenvalues, eigenvectors=vec,
         xyz=profile.embed(T, P).reshape(-1, 3), areas=area, multiplets=[],
         timings={"assemble_s": t1 - t0, "solve_s": t2 - t1},
         info={"m": ax.m, "blocks": len(ax.blocks), "spin_structure": ax.spin_structure},
