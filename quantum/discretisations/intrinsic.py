@@ -50,7 +50,13 @@ from functools import cached_property
 import numpy as np
 
 from ..bundle import DiscreteBundle
-from .mesh_checks import HalfedgeFaces, MeshError, _check_face_holonomies
+from .mesh_checks import (
+    HalfedgeFaces,
+    MeshError,
+    _check_face_holonomies,
+    edge_numbering,
+    primary_halfedges,
+)
 
 __all__ = ["IntrinsicTriangulation", "flip_to_delaunay", "intrinsic_bundle", "primary_halfedges",
            "DELAUNAY_TOLERANCE"]
@@ -135,13 +141,6 @@ class IntrinsicTriangulation(HalfedgeFaces):
         h = np.arange(len(self.tails))
         opp = 3 * (h // 3) + (h % 3 + 2) % 3
         return 0.5 / np.tan(self.corner_angles[opp])
-
-
-def primary_halfedges(tails: np.ndarray, heads: np.ndarray, twin: np.ndarray) -> np.ndarray:
-    """One halfedge per edge: tail < head, the boundary ones, and of a loop (tail = head,
-    which flips can make) the one of smaller index."""
-    h = np.arange(len(tails))
-    return (tails < heads) | (twin < 0) | ((tails == heads) & (h < twin))
 
 
 def flip_to_delaunay(mesh, signposts: np.ndarray, lifted: np.ndarray, theta: np.ndarray,
@@ -290,14 +289,7 @@ def intrinsic_bundle(mesh, bundle: DiscreteBundle
         return replace(bundle, info=dict(info, intrinsic=True, intrinsic_faces=tri.faces,
                                          intrinsic_flips=0)), tri
     tail, head, twin = tri.tails, tri.heads, tri.twin
-    h = np.arange(len(tail))
-    primary = primary_halfedges(tail, head, twin)
-    hp = h[primary]
-    edges = np.stack([tail[hp], head[hp]], axis=1)
-    edge_of_he = np.empty(len(tail), dtype=np.int64)
-    edge_of_he[hp] = np.arange(len(hp))
-    paired = twin[hp] >= 0
-    edge_of_he[twin[hp][paired]] = np.arange(len(hp))[paired]
+    primary, hp, edges, edge_of_he, paired = edge_numbering(tail, head, twin)
     w = tri.cotan_weights
     weights = w[hp].copy()
     weights[paired] += w[twin[hp][paired]]

@@ -47,6 +47,7 @@ from .mesh_checks import (
     _lift_spin_structure,
     _row_keys,
     check_spin_structure,
+    edge_numbering,
 )
 
 __all__ = ["TriangleMesh", "MeshError", "icosphere", "geodesic_sphere", "mesh_bundle",
@@ -383,13 +384,7 @@ def given_bundle(mesh: TriangleMesh) -> DiscreteBundle:
         raise MeshError("every vertex lies on the boundary: no interior unknowns")
 
     h = np.arange(len(tail))
-    primary = (tail < head) | (twin < 0)             # one halfedge per edge
-    hp = h[primary]
-    edges = np.stack([tail[hp], head[hp]], axis=1)
-    edge_of_he = np.empty(len(tail), dtype=np.int64)
-    edge_of_he[hp] = np.arange(len(hp))
-    paired = twin[hp] >= 0
-    edge_of_he[twin[hp][paired]] = np.arange(len(hp))[paired]
+    primary, hp, edges, edge_of_he, paired = edge_numbering(tail, head, twin)
 
     # cotan weights: ½(cot α + cot β) of the corners opposite the edge (one on the boundary)
     opp = 3 * (h // 3) + (h % 3 + 2) % 3

@@ -4,14 +4,15 @@ key for duplicate faces (used by
 :meth:`curvedspin.quantum.discretisations.mesh.TriangleMesh.validate`); and the check that a
 mesh bundle's lifted angles are a spin structure (:func:`check_spin_structure`), and the lift
 of a mesh's transport angles to one along a spanning tree of the dual graph
-(:func:`_lift_spin_structure`).
+(:func:`_lift_spin_structure`); the numbering of a halfedge mesh's edges
+(:func:`edge_numbering`), which the mesh and the intrinsic bundles share.
 """
 
 from __future__ import annotations
 
 import math
 from functools import cached_property
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -46,6 +47,38 @@ class HalfedgeFaces:
     @cached_property
     def heads(self) -> np.ndarray:
         return np.roll(self.faces, -1, axis=1).reshape(-1)
+
+
+def primary_halfedges(tails: np.ndarray, heads: np.ndarray, twin: np.ndarray) -> np.ndarray:
+    """One halfedge per edge: tail < head, the boundary ones, and of a loop (tail = head,
+    which flips can make) the one of smaller index."""
+    h = np.arange(len(tails))
+    return (tails < heads) | (twin < 0) | ((tails == heads) & (h < twin))
+
+
+class EdgeNumbering(NamedTuple):
+    """The edges of a halfedge mesh: ``primary`` (the mask of :func:`primary_halfedges`),
+    ``halfedges`` (their indices, one per edge, in edge order), ``edges`` (tail, head) of
+    each, ``of_halfedge`` (the edge of every halfedge) and ``paired`` (per edge: it has a
+    twin, i.e. is not on the boundary)."""
+
+    primary: np.ndarray
+    halfedges: np.ndarray
+    edges: np.ndarray
+    of_halfedge: np.ndarray
+    paired: np.ndarray
+
+
+def edge_numbering(tails: np.ndarray, heads: np.ndarray, twin: np.ndarray) -> EdgeNumbering:
+    """Number the edges by their primary halfedges (:class:`EdgeNumbering`)."""
+    primary = primary_halfedges(tails, heads, twin)
+    hp = np.flatnonzero(primary)
+    of_halfedge = np.empty(len(tails), dtype=np.int64)
+    of_halfedge[hp] = np.arange(len(hp))
+    paired = twin[hp] >= 0
+    of_halfedge[twin[hp][paired]] = np.arange(len(hp))[paired]
+    return EdgeNumbering(primary, hp, np.stack([tails[hp], heads[hp]], axis=1), of_halfedge,
+                         paired)
 
 
 def _edge_problem(tail: np.ndarray, head: np.ndarray, n: int) -> str:

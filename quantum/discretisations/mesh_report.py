@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .intrinsic import primary_halfedges
+from .mesh_checks import primary_halfedges
 
 if TYPE_CHECKING:
     from .intrinsic import IntrinsicTriangulation
