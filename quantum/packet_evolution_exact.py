@@ -53,9 +53,10 @@ def run_exact(manifold, mesh, spin, at, heading, wavenumber, width, times, snaps
                          "the exact propagator; widen the packet or use cn")
 
     if packets is None:
-        state = _packet_state(manifold, spin, at, heading, wavenumber, width)
+        state, anchors = _packet_state(manifold, spin, at, heading, wavenumber, width), None
     else:
-        state = packets.state(manifold, spin)
+        anchors = packets.anchors(manifold, spin)        # one geodesic per packet: once
+        state = packets.state(manifold, spin, anchors=anchors)
         ref = packets.reference or at
     centre = at if packets is None else ref
     # sample windows centred on the packet: a half-integer packet's sign jump at the seam
@@ -96,13 +97,13 @@ def run_exact(manifold, mesh, spin, at, heading, wavenumber, width, times, snaps
     return {"data": data, "dof": int(data["dof"]), "method": "axisym",
             "resolution": resolution or 64,
             "dt": None, "timings": {"setup_s": setup, "evolve_s": time.perf_counter() - t1},
-            "title": f"{name}, s = {spin}, exact", **_records(data, packets, manifold, spin)}
+            "title": f"{name}, s = {spin}, exact",
+            **_records(data, packets, anchors)}
 
 
-def _records(data: dict, packets, manifold, spin) -> dict:
+def _records(data: dict, packets, anchors) -> dict:
     if packets is None:
         return {}
     from .packet_launch import superposition_records
 
-    anchors = packets.anchors(manifold, spin)
     return superposition_records(data, (packets.to_dict(anchors), packets.arrays(anchors)))

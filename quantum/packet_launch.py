@@ -51,8 +51,8 @@ def launch(bundle, manifold, spin, at, heading, wavenumber, width, *, fields, hb
 
     check_packet_clearance(packets.packets, dirichlet_distances(bundle, packets.packets,
                                                                 manifold))
-    psi = packets.on_bundle(bundle, manifold, spin, fields=fields, hbar=hbar)
-    anchors = packets.anchors(manifold, spin, bundle)
+    anchors = packets.anchors(manifold, spin, bundle)    # one geodesic per packet: once
+    psi = packets.on_bundle(bundle, manifold, spin, fields=fields, hbar=hbar, anchors=anchors)
     return psi, (packets.to_dict(anchors), packets.arrays(anchors))
 
 

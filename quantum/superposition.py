@@ -171,10 +171,11 @@ class PacketSuperposition:
         """χ_k for these packets (:func:`anchor_phases`)."""
         return anchor_phases(manifold, spin, self.packets, self.reference, bundle)
 
-    def coefficients(self, manifold: Manifold | None, spin: Fraction | float, bundle=None
-                     ) -> np.ndarray:
-        """A_k e^{i(φ_k + χ_k)}, the weights of the unit-norm packets."""
-        chi = self.anchors(manifold, spin, bundle)
+    def coefficients(self, manifold: Manifold | None, spin: Fraction | float, bundle=None,
+                     anchors: np.ndarray | None = None) -> np.ndarray:
+        """A_k e^{i(φ_k + χ_k)}, the weights of the unit-norm packets (``anchors``: the χ_k
+        of :meth:`anchors`, if already computed — they shoot a geodesic per packet)."""
+        chi = self.anchors(manifold, spin, bundle) if anchors is None else anchors
         return np.array([p.amplitude * np.exp(1j * (p.phase + c))
                          for p, c in zip(self.packets, chi, strict=True)])
 
@@ -183,9 +184,10 @@ class PacketSuperposition:
         """ψ on the bundle's unknowns, M-normalised (:func:`superposed_packets`)."""
         return superposed_packets(bundle, manifold, spin, self, **kwargs)
 
-    def state(self, manifold: Manifold, spin: Fraction | float) -> Callable:
+    def state(self, manifold: Manifold, spin: Fraction | float,
+              anchors: np.ndarray | None = None) -> Callable:
         """ψ(T, P) as a callable on chart points (:func:`superposition_state`)."""
-        return superposition_state(manifold, spin, self)
+        return superposition_state(manifold, spin, self, anchors=anchors)
 
     def to_dict(self, anchors: np.ndarray | None = None) -> dict:
         """JSON record: ``packets`` (a list of per-packet dicts), ``reference`` and, if given,
@@ -215,7 +217,8 @@ class PacketSuperposition:
 
 def superposed_packets(bundle, manifold: Manifold | None, spin: Fraction | float,
                        superposition: PacketSuperposition | Sequence[PacketSpec], *,
-                       reference: Sequence[float] | None = None, **packet_kwargs
+                       reference: Sequence[float] | None = None,
+                       anchors: np.ndarray | None = None, **packet_kwargs
                        ) -> np.ndarray:
     """ψ = N Σ_k A_k e^{i(φ_k + χ_k)} ψ̂_k on the bundle's unknowns, Σ M|ψ|² = 1.
 
@@ -231,6 +234,8 @@ def superposed_packets(bundle, manifold: Manifold | None, spin: Fraction | float
         The packets (a bare sequence takes ``reference``).
     reference : sequence of float, optional
         The anchoring reference point, if ``superposition`` is a bare sequence.
+    anchors : numpy.ndarray, optional
+        The anchoring phases χ_k, if already computed (:meth:`PacketSuperposition.anchors`).
     **packet_kwargs
         Passed to :func:`~.packets.gaussian_packet` for every packet (``frame_angles``,
         ``check_resolution``, ``fields``, ``hbar``).
@@ -249,7 +254,7 @@ def superposed_packets(bundle, manifold: Manifold | None, spin: Fraction | float
 
     sup = superposition if isinstance(superposition, PacketSuperposition) else \
         PacketSuperposition(tuple(superposition), reference)
-    coef = sup.coefficients(manifold, spin, bundle)
+    coef = sup.coefficients(manifold, spin, bundle, anchors)
     psi = None
     for p, c in zip(sup.packets, coef, strict=True):
         if c == 0:
@@ -267,7 +272,8 @@ def superposed_packets(bundle, manifold: Manifold | None, spin: Fraction | float
 
 def superposition_state(manifold: Manifold, spin: Fraction | float,
                         superposition: PacketSuperposition | Sequence[PacketSpec],
-                        reference: Sequence[float] | None = None) -> Callable:
+                        reference: Sequence[float] | None = None,
+                        anchors: np.ndarray | None = None) -> Callable:
     """ψ(T, P) = Σ_k A_k e^{i(φ_k + χ_k)} ψ̂_k on chart points, components in the chart
     frame: the ``state`` of :class:`~.axisym_exact.AxisymExact`.
 
@@ -286,6 +292,8 @@ def superposition_state(manifold: Manifold, spin: Fraction | float,
         The packets (a bare sequence takes ``reference``).
     reference : sequence of float, optional
         The anchoring reference point, if ``superposition`` is a bare sequence.
+    anchors : numpy.ndarray, optional
+        The anchoring phases χ_k, if already computed.
 
     Returns
     -------
@@ -301,7 +309,7 @@ def superposition_state(manifold: Manifold, spin: Fraction | float,
     s = parse_spin(spin)
     sup = superposition if isinstance(superposition, PacketSuperposition) else \
         PacketSuperposition(tuple(superposition), reference)
-    coef = sup.coefficients(manifold, s)
+    coef = sup.coefficients(manifold, s, anchors=anchors)
     centres = [chart_centre(manifold, p.at) for p in sup.packets]
     scale = [c / (math.sqrt(2 * math.pi) * p.width) for p, c in zip(sup.packets, coef,
                                                                        strict=True)]
