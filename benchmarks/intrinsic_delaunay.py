@@ -47,22 +47,6 @@ print(json.dumps({"operator_s": t1 - t0, "eigs_s": time.perf_counter() - t1,
 """
 
 
-def jittered_icosphere(level: int = 5, amplitude: float = 0.18, seed: int = 1):
-    """The issue's jittered icosphere (module docstring)."""
-    import numpy as np
-
-    from curvedspin.quantum.discretisations.mesh import TriangleMesh, icosphere
-
-    m = icosphere(level)
-    V = m.vertices
-    E = m.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    h = float(np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1).mean())
-    d = np.random.default_rng(seed).normal(size=V.shape)
-    d -= np.einsum("vk,vk->v", d, V)[:, None] * V
-    W = V + amplitude * h * d
-    return TriangleMesh(W / np.linalg.norm(W, axis=1, keepdims=True), m.faces)
-
-
 def errors(eigenvalues: list[float]) -> dict:
     """Max relative eigenvalue error, per-level mean errors and the minimum, s = 1 on the
     unit sphere (levels l(l+1) − 1, l ≥ 1, each 2l + 1 times)."""
@@ -102,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path,
                     default=Path(__file__).resolve().parent / "results" / "intrinsic_delaunay.json")
     args = ap.parse_args(argv)
+    from curvedspin.quantum.discretisations.mesh import jittered_icosphere
     from curvedspin.quantum.discretisations.meshfiles import write_mesh
 
     mesh = jittered_icosphere(seed=args.seed)

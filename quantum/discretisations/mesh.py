@@ -50,7 +50,8 @@ from .mesh_checks import (
     edge_numbering,
 )
 
-__all__ = ["TriangleMesh", "MeshError", "icosphere", "geodesic_sphere", "mesh_bundle",
+__all__ = ["TriangleMesh", "MeshError", "icosphere", "jittered_icosphere", "geodesic_sphere",
+           "mesh_bundle",
            "given_bundle", "delaunay_bundle", "face_holonomy",
            "total_holonomy", "check_spin_structure"]
 
@@ -253,6 +254,21 @@ def icosphere(level: int, radius: float = 1.0) -> TriangleMesh:
                             np.stack([c, m[2], m[1]], 1), np.stack([m[0], m[1], m[2]], 1)])
         V = np.concatenate([V, mid])
     return TriangleMesh(radius * V, F)
+
+
+def jittered_icosphere(level: int = 5, amplitude: float = 0.18, seed: int = 1) -> TriangleMesh:
+    """A deliberately poor unit-sphere mesh (issue 23's test case): the icosphere of ``level``
+    with each vertex moved along the sphere by a Gaussian tangent vector of standard deviation
+    ``amplitude`` × the mean edge length per component (``seed`` fixed), projected back.
+    Level 5, 0.18, seed 1: 5 folded and 4,463 obtuse triangles, 1,128 negative cotan weights."""
+    m = icosphere(level)
+    V = m.vertices
+    E = m.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    h = float(np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1).mean())
+    d = np.random.default_rng(seed).normal(size=V.shape)
+    d -= np.einsum("vk,vk->v", d, V)[:, None] * V
+    W = V + amplitude * h * d
+    return TriangleMesh(W / np.linalg.norm(W, axis=1, keepdims=True), m.faces)
 
 
 def geodesic_sphere(frequency: int, radius: float = 1.0) -> TriangleMesh:

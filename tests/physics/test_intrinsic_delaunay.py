@@ -22,6 +22,7 @@ from curvedspin.quantum.discretisations.mesh import (
     check_spin_structure,
     face_holonomy,
     icosphere,
+    jittered_icosphere,
     mesh_bundle,
 )
 from curvedspin.quantum.discretisations.meshfiles import read_mesh
@@ -30,22 +31,6 @@ from curvedspin.quantum.fields import Fields
 from curvedspin.quantum.spectrum import lowest_eigenpairs
 
 DATA = Path(__file__).resolve().parents[1] / "data"
-
-
-def jittered_icosphere(level: int = 5, amplitude: float = 0.18, seed: int = 1) -> TriangleMesh:
-    """The issue's mesh: icosphere level 5 (10,242 vertices), each vertex moved along the
-    sphere by a Gaussian tangent vector of standard deviation 0.18 of the mean edge length
-    per component, projected back. Seed 1: 5 folded and 4,463 obtuse triangles, 1,128
-    negative weights (the issue's mesh: 5 folded, 4,458 obtuse). Same as
-    benchmarks/intrinsic_delaunay.py."""
-    m = icosphere(level)
-    V = m.vertices
-    E = m.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    h = float(np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1).mean())
-    d = np.random.default_rng(seed).normal(size=V.shape)
-    d -= np.einsum("vk,vk->v", d, V)[:, None] * V
-    W = V + amplitude * h * d
-    return TriangleMesh(W / np.linalg.norm(W, axis=1, keepdims=True), m.faces)
 
 
 def dense_levels(bundle, s, k):
