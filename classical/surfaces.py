@@ -346,7 +346,7 @@ def _parse_number(raw: str | float, key: str) -> float:
             value = math.nan
         if math.isfinite(value):
             return value
-    from .formula import FormulaError, parse_number
+    from .formula_syntax import FormulaError, parse_number
 
     try:
         return parse_number(raw, key)

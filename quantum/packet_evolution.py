@@ -279,8 +279,6 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
     import numpy as np
 
     from .bundle import assemble
-    from .discretisations import discretise
-    from .discretisations.grid import GridError
     from .fields import discretisation_args
     from .observables import project_to_surface, unknowns
     from .packet_launch import launch, superposition_records
@@ -317,6 +315,10 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
         bundle = mesh_bundle(surface_mesh, **field_args,
                              intrinsic=mesh_operator == "intrinsic")
     else:
+        # the grid and catalogue discretisations need sympy: imported only for a manifold
+        from .discretisations import discretise
+        from .discretisations.grid import GridError
+
         meth = "grid" if method == "auto" else method
         try:
             bundle = build(meth)

@@ -60,7 +60,7 @@ class SuperpositionError(PacketError):
 
 def _number(name: str, value: object) -> float:
     """A finite float from a number or a safe formula string, else SuperpositionError."""
-    from curvedspin.classical.formula import FormulaError, parse_number
+    from curvedspin.classical.formula_syntax import FormulaError, parse_number
 
     if isinstance(value, bool) or not isinstance(value, int | float | str):
         raise SuperpositionError(f"{name} must be a number, got {value!r}")

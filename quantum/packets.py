@@ -38,10 +38,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import TYPE_CHECKING
 
 import numpy as np
-
-from curvedspin.classical.geometry import Manifold
 
 from .bundle import DiscreteBundle
 from .packet_resolution import (  # noqa: F401 — part of this module's API
@@ -56,6 +55,9 @@ from .packet_resolution import (  # noqa: F401 — part of this module's API
     packet_spacing,
     resolution_advice,
 )
+
+if TYPE_CHECKING:   # annotations only: a mesh file's packet needs no sympy
+    from curvedspin.classical.geometry import Manifold
 
 __all__ = ["PacketError", "ResolutionWarning", "UnderResolvedWarning", "Centre",
            "chart_centre", "mesh_centre", "node_frames", "normal_coordinates",

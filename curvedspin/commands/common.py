@@ -45,7 +45,7 @@ class Parser(argparse.ArgumentParser):
 
 def real_number(text: str) -> float:
     """A finite real number (argparse type); safe formulas such as ``pi/2`` are accepted."""
-    from curvedspin.classical.formula import FormulaError, parse_number
+    from curvedspin.classical.formula_syntax import FormulaError, parse_number
 
     try:
         return float(parse_number(text))
@@ -55,7 +55,7 @@ def real_number(text: str) -> float:
 
 def positive_float(text: str) -> float:
     """A positive number; accepts safe formulas such as ``2*pi``."""
-    from curvedspin.classical.formula import FormulaError, parse_number
+    from curvedspin.classical.formula_syntax import FormulaError, parse_number
 
     try:
         value = parse_number(text)
@@ -432,7 +432,7 @@ def _check_constant_field(text: object) -> None:
     (a varying field's flux is the library's to estimate)."""
     if not isinstance(text, str):
         return
-    from curvedspin.classical.formula import FormulaError, evaluate
+    from curvedspin.classical.formula_syntax import FormulaError, evaluate
 
     try:
         value = evaluate(text)

@@ -123,6 +123,26 @@ def test_importing_the_package_has_no_side_effects():
     assert out.stdout.strip() == metadata.version("curvedspin")
 
 
+def test_evolving_a_mesh_file_imports_no_sympy(tmp_path):
+    """The mesh-file path of ``evolve`` (the speed benchmark's) needs no symbolic geometry:
+    sympy costs half a second of every such process (issue 24)."""
+    from curvedspin.quantum.discretisations.mesh import icosphere
+
+    mesh = icosphere(2)
+    obj = tmp_path / "ico.obj"
+    obj.write_text("".join(f"v {x:.17g} {y:.17g} {z:.17g}\n" for x, y, z in mesh.vertices)
+                   + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in mesh.faces))
+    code = ("import sys; from curvedspin.cli import main; "
+            f"rc = main(['evolve', '--mesh', {str(obj)!r}, '--spin', '1', '--at', '1', '0', "
+            "'0', '--wavenumber', '3', '--width', '0.6', '--t-end', '0.01', '--samples', '3', "
+            f"'--save-states', '--out', {str(tmp_path / 'x.npz')!r}, '--quiet']); "
+            "print(rc, 'sympy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=ROOT / "tests")
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split()[-2:] == ["0", "False"], out.stdout + out.stderr
+
+
 def test_version_flag():
     out = subprocess.run([sys.executable, "-m", "curvedspin", "--version"],
                          capture_output=True, text=True, cwd=ROOT / "tests")
