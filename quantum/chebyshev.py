@@ -10,19 +10,24 @@ from __future__ import annotations
 
 import functools
 import math
+import time
 from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
-from scipy.linalg.blas import zaxpy as _zaxpy
 from scipy.special import jv
 
 from curvedspin.progress import ProgressCallback, steps
 
+from .chebyshev_kernel import chebyshev_sums, row_blocks
 from .evolution_errors import EvolutionError
 
-__all__ = ["Chebyshev", "chebyshev_terms", "spectral_bound"]
+__all__ = ["Chebyshev", "chebyshev_terms", "spectral_bound", "UPDATE_COST"]
+
+# one output's update by one term, in units of N/(nnz + N) sparse products: measured 0.25–0.35
+# at 40,962 vertices (nnz/N = 7) on one and two threads, for 4–32 outputs
+UPDATE_COST = 0.3
 
 
 class Chebyshev:
@@ -36,13 +41,17 @@ class Chebyshev:
     length τ is cut into sub-steps of at most ``MAX_Z`` (= λτ/2ħ) each; a sub-step keeps the
     terms until the rest of the series, Σ_{k>K} |c_k|, is below ``tol`` — a rigorous bound of
     the truncation error (‖T_k(X)‖ ≤ 1 on [−1, 1]), summed into ``error_bound``.
+
+    The recurrence runs in :mod:`.chebyshev_kernel` (in place, sums by matrix products), on
+    the unknowns in reverse Cuthill–McKee order, and on up to ``threads`` row blocks
+    (default :func:`~.threads.thread_budget`) when that measures faster than one thread.
     """
 
     name = "chebyshev"
     MAX_Z = 10000.0
 
     def __init__(self, H, M, hbar: float = 1.0, tol: float = 1e-12,
-                 lam_max: float | None = None) -> None:
+                 lam_max: float | None = None, threads: int | None = None) -> None:
         if not (math.isfinite(tol) and tol > 0):
             raise EvolutionError(f"tol must be positive, got {tol:g}")
         self.hbar, self.tol = float(hbar), float(tol)
@@ -56,8 +65,28 @@ class Chebyshev:
         self._half = 0.5 * self.lam_max + 1e-300     # spectrum = half·(1 + [−1, 1])
         B = (A * (2.0 / self._half)).tocsr()
         B.setdiag(B.diagonal() - 2.0)
+        # the unknowns in reverse Cuthill–McKee order inside (a banded B: its product reads
+        # x from cache, ~8 % faster at 40,962 vertices, and the thread blocks are contiguous)
+        self._perm = _bandwidth_order(B)
+        if self._perm is not None:
+            B = B[self._perm][:, self._perm]
+            self._inverse = np.argsort(self._perm)
+            self._r = self._r[self._perm]
+        B = sps.csr_matrix(B, dtype=complex)
         B.sort_indices()
         self._B = B
+        if threads is None:
+            from .threads import thread_budget
+
+            threads = thread_budget()
+        # one thread, and the row blocks of the threads allowed: the faster by measurement
+        # (threads that wait at a barrier every term lose on a busy machine)
+        self._options = [row_blocks(B, 1)]
+        threaded = row_blocks(B, threads)
+        if len(threaded) > 1:
+            self._options.append(threaded)
+        self._seconds_per_term: list[float | None] = [None] * len(self._options)
+        self._calls = 0
         self._coef: dict[float, np.ndarray] = {}
         self.terms = 0            # sparse products so far
         self.error_bound = 0.0    # the truncation bounds of all calls so far, summed
@@ -83,22 +112,22 @@ class Chebyshev:
         return self._coef[key]
 
     def _chebyshev(self, phi: np.ndarray, tau: float) -> np.ndarray:
-        """e^{−iAτ} φ for one sub-step: one product and two vector updates per term."""
+        """e^{−iAτ} φ for one sub-step: one product and one update per term."""
         coef, bound = self.coefficients(tau)
-        B = self._B
-        t0 = phi
-        t1 = B @ phi
-        t1 *= 0.5
-        out = coef[0] * t0
-        out += coef[1] * t1
-        for c in coef[2:]:
-            t2 = B @ t1
-            t2 -= t0
-            t0, t1 = t1, t2
-            _axpy(t1, out, c)
+        out = self._sums(phi, coef[None, :])[0]
         self.terms += len(coef) - 1
         self.error_bound += bound
         return out
+
+    def _inward(self, psi: np.ndarray) -> np.ndarray:
+        """φ = M^{1/2}ψ in the internal (banded) order."""
+        psi = np.asarray(psi, dtype=complex)
+        return (psi if self._perm is None else psi[self._perm]) / self._r
+
+    def _outward(self, phi: np.ndarray) -> np.ndarray:
+        """ψ = M^{−1/2}φ in the caller's order."""
+        psi = phi * self._r
+        return psi if self._perm is None else psi[self._inverse]
 
     def substeps(self, t: float) -> int:
         """How many sub-steps a call of length t takes."""
@@ -109,51 +138,56 @@ class Chebyshev:
         if tau == 0:
             return np.array(psi, dtype=complex)
         nsub = self.substeps(t)
-        phi = np.asarray(psi, dtype=complex) / self._r
+        phi = self._inward(psi)
         for _ in range(nsub):
             phi = self._chebyshev(phi, tau / nsub)
-        return phi * self._r
+        return self._outward(phi)
 
     def block_size(self, tau: float, intervals: int) -> int:
         """How many equal sample intervals τ (= t/ħ) one expansion should cover, by the cost
         model: an expansion over p intervals takes K(pτ) products and, for its j-th
-        output, K(jτ) vector updates of N/(nnz + N) the cost of a product; p minimises the
-        cost per interval (one interval each when they are long: restarts are cheap then)."""
+        output, K(jτ) updates, each ``UPDATE_COST``·N/(nnz + N) of a product (the updates are
+        matrix products over chunks of terms, :mod:`.chebyshev_kernel`); p minimises the cost
+        per interval (one interval each when they are long: restarts are cheap then)."""
         z = self._half * abs(tau)
         top = max(1, min(int(intervals), 16, int(self.MAX_Z // max(z, 1e-300))))
         if top == 1:
             return 1
         n, nnz = self._B.shape[0], self._B.nnz
-        w = n / (nnz + n)
+        w = UPDATE_COST * n / (nnz + n)
         K = [chebyshev_terms(self.lam_max, j * tau, self.tol) for j in range(1, top + 1)]
         cost = [(K[p - 1] + w * sum(K[:p])) * math.ceil(intervals / p) for p in
                 range(1, top + 1)]
         return int(np.argmin(cost)) + 1
 
-    def _block(self, phi: np.ndarray, tau: float, p: int) -> list[np.ndarray]:
-        """e^{−iAjτ} φ for j = 1 … p from one recurrence (each output keeps the terms its
-        own series needs)."""
+    def _block(self, phi: np.ndarray, tau: float, p: int) -> np.ndarray:
+        """e^{−iAjτ} φ for j = 1 … p (rows) from one recurrence (each output keeps the terms
+        its own series needs: the rest of its coefficient row is zero)."""
         sets = [self.coefficients(j * tau) for j in range(1, p + 1)]
-        coefs = [c for c, _ in sets]
-        K = max(len(c) for c in coefs)
-        B = self._B
-        t0 = phi
-        t1 = B @ phi
-        t1 *= 0.5
-        outs = [c[0] * t0 for c in coefs]
-        for o, c in zip(outs, coefs, strict=True):
-            if len(c) > 1:
-                _axpy(t1, o, c[1])
-        for k in range(2, K):
-            t2 = B @ t1
-            t2 -= t0
-            t0, t1 = t1, t2
-            for o, c in zip(outs, coefs, strict=True):
-                if k < len(c):
-                    _axpy(t1, o, c[k])
+        K = max(len(c) for c, _ in sets)
+        C = np.zeros((p, K), dtype=complex)
+        for row, (c, _) in zip(C, sets, strict=True):
+            row[:len(c)] = c
         self.terms += K - 1
         self.error_bound += max(b for _, b in sets)
-        return outs
+        return self._sums(phi, C)
+
+    def _sums(self, phi: np.ndarray, C: np.ndarray) -> np.ndarray:
+        """:func:`~.chebyshev_kernel.chebyshev_sums` on one thread or on the allowed threads,
+        whichever ran faster per term: each is timed on its first call, then the faster
+        runs, the other re-timed every 16th call (the machine's load changes)."""
+        i = 0
+        if len(self._options) > 1:
+            rates = self._seconds_per_term
+            i = next((j for j, r in enumerate(rates) if r is None), None)
+            if i is None:
+                best = min(range(len(rates)), key=rates.__getitem__)
+                i = best if self._calls % 16 != 15 else 1 - best
+        t0 = time.perf_counter()
+        out = chebyshev_sums(self._options[i], phi, C)
+        self._seconds_per_term[i] = (time.perf_counter() - t0) / C.shape[1]
+        self._calls += 1
+        return out
 
     def expansions(self, times: np.ndarray) -> tuple[int, int, int]:
         """(block size, expansions, products) that :meth:`run` takes for these samples."""
@@ -197,12 +231,12 @@ class Chebyshev:
                 return psi
             tau = (times[-1] - times[0]) / n / self.hbar
             done = 0
-            phi = np.asarray(psi, dtype=complex) / self._r
+            phi = self._inward(psi)
             while done < n:
                 q = min(p, n - done)
                 outs = self._block(phi, tau, q)
                 for j, o in enumerate(outs, start=1):
-                    psi = o * self._r
+                    psi = self._outward(o)
                     bar.update()
                     record(float(times[done + j]), psi)
                 phi = outs[-1]
@@ -210,9 +244,22 @@ class Chebyshev:
         return psi
 
 
-def _axpy(x: np.ndarray, y: np.ndarray, a: complex) -> None:
-    """y += a·x in place (BLAS zaxpy: no temporary)."""
-    _zaxpy(x, y, a=a)
+def _bandwidth_order(B) -> np.ndarray | None:
+    """A reverse Cuthill–McKee order of B's unknowns, or None where it cannot pay (small B,
+    or an order that does not narrow the band)."""
+    n = B.shape[0]
+    if n < 4096:
+        return None
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    perm = np.asarray(reverse_cuthill_mckee(sps.csr_matrix(B, dtype=complex),
+                                            symmetric_mode=True), dtype=np.intp)
+    coo = B.tocoo()
+    inverse = np.empty(n, dtype=np.intp)
+    inverse[perm] = np.arange(n)
+    before = np.abs(coo.row - coo.col).mean()
+    after = np.abs(inverse[coo.row] - inverse[coo.col]).mean()
+    return perm if after < 0.5 * before else None
 
 
 @functools.lru_cache(maxsize=4096)

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 
 import numpy as np
+import scipy.sparse as sps
 
 from .bundle import DiscreteBundle
 
@@ -117,19 +118,48 @@ class Recorder:
     momentum: list = field(default_factory=list)
     snapshots: dict = field(default_factory=dict)
     states: list = field(default_factory=list)
+    _cache: tuple | None = field(default=None, init=False, repr=False)
 
     def record(self, t: float, psi: np.ndarray) -> None:
         k = len(self.t)
         self.t.append(float(t))
-        self.norm.append(norm(self.bundle, psi))
-        self.energy.append(energy(self.H, self.M, psi))
-        self.centroid_xyz.append(centroid(self.bundle, psi))
-        self.spread.append(spread(self.bundle, psi))
+        self._moments(psi)
         self.momentum.append(kinetic_momentum(self.bundle, psi, self.spin, self.hbar))
         if k in self.snapshot_indices:
             self.snapshots[k] = density(psi)
         if self.keep_states:
             self.states.append(np.array(psi))
+
+    def _moments(self, psi: np.ndarray) -> None:
+        """Append the norm, energy, centroid and spread of ψ: :func:`norm`, :func:`energy`,
+        :func:`centroid` and :func:`spread`, with the unknowns' positions, masses and |x|²
+        taken once per run (gathering them cost more than the sums, at every sample)."""
+        if self._cache is None:
+            u = unknowns(self.bundle)
+            xyz = np.asarray(self.bundle.xyz[u], dtype=float)
+            x0 = np.mean(xyz, axis=0)
+            x = np.ascontiguousarray(xyz - x0)       # about the nodes' mean
+            m = np.ascontiguousarray(self.bundle.mass[u], dtype=float)
+            md = None     # M's diagonal when M is diagonal (lumped): ψ*Mψ = Σ M_ii|ψ_i|²
+            if sps.issparse(self.M):
+                d = np.real(self.M.diagonal())
+                if (self.M - sps.diags(d)).count_nonzero() == 0:
+                    md = d
+            self._cache = (x, m, md, x0, np.einsum("ij,ij->i", x, x))
+        x, m, md, x0, x2 = self._cache
+        a = psi.real ** 2 + psi.imag ** 2
+        p = m * a
+        total = float(np.sum(p))
+        c = (p @ x) / total
+        self.norm.append(total)
+        Hpsi = self.H @ psi
+        denominator = float(np.real(md @ a)) if md is not None else float(
+            np.real(np.vdot(psi, self.M @ psi)))
+        self.energy.append(float(np.real(np.vdot(psi, Hpsi))) / denominator)
+        self.centroid_xyz.append(c + x0)
+        # ⟨|x − c|²⟩ = ⟨|x|²⟩ − |c|² about the nodes' mean (|x| ≤ the diameter): the relative
+        # rounding of the spread is ε·diameter²/spread², 1e-8 for a packet 1e-4 of the surface
+        self.spread.append(float(np.sqrt(max(p @ x2 / total - c @ c, 0.0))))
 
     def arrays(self) -> dict:
         """The records as numpy arrays (npz-ready)."""

@@ -32,7 +32,9 @@ __all__ = ["RecordedRun", "EvolutionResult", "evolve_packet", "PROPAGATORS", "KR
 PROPAGATORS = ("auto", "cn", "chebyshev", "krylov", "exact")
 DEFAULT_PROPAGATOR = "auto"   # the cheapest at the target accuracy (quantum.propagators)
 KRYLOV_TOL = 1e-6   # on the state, relative, block to block (evolution.Krylov)
-CHEBYSHEV_BLOCK = 16   # work vectors of Chebyshev's blocked outputs, for the memory estimate
+# work vectors of Chebyshev's blocked outputs, for the memory estimate: 16 outputs, their
+# update's temporary and the ring of 8 terms (quantum.chebyshev_kernel)
+CHEBYSHEV_BLOCK = 2 * 16 + 8
 
 
 class RecordedRun:
@@ -368,8 +370,9 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
 
 
 def _recorder(bundle, H, M, spin, hbar, snaps, keep_states):
-    """:class:`~.observables.Recorder` with its momentum from three sparse matrices built
-    once: ⟨π⟩_d = ħ Im(f* K_d f)/‖ψ‖², K_d = Σ_edges w_ij U_ij (x_j − x_i)_d e_i e_jᵀ, the
+    """:class:`~.observables.Recorder` with its momentum from one sparse matrix built once,
+    the three K_d stacked: ⟨π⟩_d = ħ Im(f* K_d f)/‖ψ‖²,
+    K_d = Σ_edges w_ij U_ij (x_j − x_i)_d e_i e_jᵀ, the
     same sum as :func:`~.observables.kinetic_momentum`, which rebuilds the transports at
     every sample (21 ms a sample under the profiler on 40,962 vertices: most of recording
     101 samples). Its ``record`` repeats :meth:`Recorder.record` but for the momentum."""
@@ -380,28 +383,27 @@ def _recorder(bundle, H, M, spin, hbar, snaps, keep_states):
     from .observables import Recorder
 
     class PacketRecorder(Recorder):
-        def _operators(self) -> list:
+        def _operator(self):
+            # the three components' edge-current operators stacked: one product a sample
             i, j = self.bundle.edges.T
             wu = self.bundle.weights * self.bundle.transports(self.spin)
             dx = self.bundle.xyz[j] - self.bundle.xyz[i]
             n = self.bundle.n_nodes
-            return [sps.csr_matrix((wu * dx[:, d], (i, j)), shape=(n, n)) for d in range(3)]
+            rows = np.concatenate([i, i + n, i + 2 * n])
+            cols = np.concatenate([j, j, j])
+            vals = np.concatenate([wu * dx[:, d] for d in range(3)])
+            return sps.csr_matrix((vals, (rows, cols)), shape=(3 * n, n))
 
         def record(self, t: float, psi: np.ndarray) -> None:
-            # Recorder.record's observables, the momentum by K (the rest as there)
+            # Recorder.record's observables, the momentum by the stacked K (as there)
             k = len(self.t)
             if k == 0:
-                self._K = self._operators()
+                self._K = self._operator()
             self.t.append(float(t))
-            self.norm.append(obs.norm(self.bundle, psi))
-            self.energy.append(obs.energy(self.H, self.M, psi))
-            self.centroid_xyz.append(obs.centroid(self.bundle, psi))
-            self.spread.append(obs.spread(self.bundle, psi))
+            self._moments(psi)
             f = obs.full_vector(self.bundle, psi)
-            fc = np.conj(f)
-            self.momentum.append(self.hbar * np.array([float(np.imag(fc @ (K @ f)))
-                                                       for K in self._K])
-                                 / self.norm[-1])
+            Kf = (self._K @ f).reshape(3, -1)
+            self.momentum.append(self.hbar * np.imag(Kf @ np.conj(f)) / self.norm[-1])
             if k in self.snapshot_indices:
                 self.snapshots[k] = obs.density(psi)
             if self.keep_states:

@@ -267,6 +267,26 @@ def test_recorder_keeps_only_snapshots(small):
     assert np.max(np.abs(out["norm"] - 1)) < 1e-13
 
 
+def test_recorders_equal_the_observable_functions(small):
+    """Recorder (moments with cached positions, |x|² about the nodes' mean) and the packet
+    recorder (the stacked momentum operator) give the module functions' values to rounding:
+    relative 1e-12 (sums of 10³ terms at ε ≈ 2e-16, and ε·diameter²/spread² ≈ 1e-15 for the
+    spread's one-pass form)."""
+    from curvedspin.quantum.observables import spread
+    from curvedspin.quantum.packet_evolution import _recorder
+
+    b, H, M, psi, _ = small
+    psi = psi * (0.7 + 0.2j)          # not normalised: every ratio is exercised
+    for rec in (Recorder(b, H, M, 1), _recorder(b, H, M, 1, 1.0, (), False)):
+        rec.record(0.0, psi)
+        assert rec.norm[0] == pytest.approx(norm(b, psi), rel=1e-12)
+        assert rec.energy[0] == pytest.approx(energy(H, M, psi), rel=1e-12)
+        assert np.allclose(rec.centroid_xyz[0], centroid(b, psi), rtol=0, atol=1e-12)
+        assert rec.spread[0] == pytest.approx(spread(b, psi), rel=1e-12)
+        p = kinetic_momentum(b, psi, 1)
+        assert np.allclose(rec.momentum[0], p, rtol=0, atol=1e-12 * np.linalg.norm(p))
+
+
 def test_check_times():
     assert np.allclose(check_times(2.0, 0.1, 5), [0, 0.5, 1, 1.5, 2])
     with pytest.raises(EvolutionError, match="dt must be positive"):
