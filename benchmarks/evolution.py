@@ -245,7 +245,8 @@ def curvedspin_run(mesh: Path, t_end: float, tol: float, threads: str, work: Pat
     return row
 
 
-def tool_list(quick: bool, threads: str) -> list[tuple[str, dict | float]]:
+def tool_list(quick: bool, threads: str, large: bool = False
+              ) -> list[tuple[str, dict | float]]:
     """The tools and settings of one repetition: curvedspin at four tolerances; QuTiP's
     krylov (it needs a dimension: 40, as the issue measured) and adams at their default
     tolerances and tightened twice; expm_multiply. With the default threads, the settings
@@ -261,6 +262,12 @@ def tool_list(quick: bool, threads: str) -> list[tuple[str, dict | float]]:
              ("qutip-adams", {"atol": 1e-12, "rtol": 1e-12})]
     if threads != "1":
         peers = [peers[0], peers[3], peers[6]]
+    if large:
+        # 163,842 vertices: λ_max and the unknowns 4× each, so every tool costs ~16× — the
+        # settings that reach 1e-8 at 40,962 (adams never did there: 4.5e-7 in 264 s, so
+        # ≥ 70 min here, past any timeout)
+        cs, peers = [("curvedspin", 1e-8)], [peers[0], ("qutip-krylov",
+                                                       {"atol": 1e-12, "krylov_dim": 40})]
     return cs + peers
 
 
@@ -280,6 +287,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true")
     p.add_argument("--threads", nargs="+", default=["1", "default"])
     p.add_argument("--no-revival", action="store_true")
+    p.add_argument("--sizes", type=int, nargs="+", default=[40962, 163842],
+                   help="icosphere vertex counts (10·4^l + 2); past 100,000 one repetition, "
+                   "one thread and the settings that reach 1e-8")
     p.add_argument("--timeout", type=float, default=900.0)
     p.add_argument("--out", type=Path, default=HERE / "results" /
                    time.strftime("evolution-%Y-%m-%d-%H%M", time.gmtime()))
@@ -311,57 +321,65 @@ def main(argv: list[str] | None = None) -> int:
         rev = a.summarise.parent / "revival.json"
         revival = d.get("revival") or (json.loads(rev.read_text()) if rev.exists() else None)
         meta = d.get("machine") or machine_info()
-        size = d["rows"][0]["vertices"]
-        text = write_summary(d["rows"], d["info"], revival, meta, period(), size)
+        infos = {}
+        for x in runs:
+            infos.update({int(k): v for k, v in x.get("infos", {}).items()})
+            infos.setdefault(int(x["rows"][0]["vertices"]), x["info"])
+        text = write_summary(d["rows"], infos, revival, meta, period())
         (a.summarise.parent / "summary.md").write_text(text)
-        plot(d["rows"], a.summarise.parent / "evolution.png", size)
+        plot(d["rows"], a.summarise.parent / "evolution.png", min(infos))
         print(text)
         return 0
     if a.quick:
-        a.reps, a.no_revival = 1, True
-    size = 10242 if a.quick else 40962
+        a.reps, a.no_revival, a.sizes = 1, True, [10242]
     a.out.mkdir(parents=True, exist_ok=True)
-    meshes = write_icospheres([size] + ([] if a.no_revival else [163842]),
+    meshes = write_icospheres(sorted(set(a.sizes) | (set() if a.no_revival else {163842})),
                               Path(tempfile.gettempdir()) / "curvedspin-icospheres")
     T = period()
     work = Path(tempfile.mkdtemp(prefix="cs-evolution-"))
-    problem = work / "problem.npz"
-    info = _child(["--child", "export", "--mesh", str(meshes[size]), "--out", str(problem),
-                   "--t-end", repr(T)], "1", a.timeout)
-    check = _child(["--child", "expm_multiply", "--problem", str(problem)], "1", a.timeout)
-    info["reference_vs_expm_multiply"] = check.get("error")
-    info["breakdown"] = _child(["--child", "breakdown", "--mesh", str(meshes[size]),
-                                "--t-end", repr(T)], "1", a.timeout)
-    print(json.dumps(info), flush=True)
-    rows = []
-    for threads in a.threads:
-        tools = [t for t in tool_list(a.quick, threads)
-                 if not any(x in label(*t) for x in a.exclude)]
-        for rep in range(a.first_rep, a.first_rep + a.reps):
-            order = tools if rep % 2 == 0 else tools[::-1]      # alternate the order too
-            for tool, setting in order:
-                if tool == "curvedspin":
-                    row = curvedspin_run(meshes[size], T, setting, threads, work, problem,
-                                         a.timeout)
-                else:
-                    row = _child(["--child", tool, "--problem", str(problem), "--setting",
-                                  json.dumps(setting)], threads, a.timeout)
-                row.update(tool=label(tool, setting), threads=threads, rep=rep,
-                           vertices=size)
-                rows.append(row)
-                print(json.dumps(row), flush=True)
-                (a.out / "runs.json").write_text(json.dumps({"info": info, "rows": rows},
-                                                            indent=1))
+    rows, infos = [], {}
+    for size in a.sizes:
+        problem = work / f"problem-{size}.npz"
+        info = _child(["--child", "export", "--mesh", str(meshes[size]), "--out",
+                       str(problem), "--t-end", repr(T)], "1", 4 * a.timeout)
+        check = _child(["--child", "expm_multiply", "--problem", str(problem)], "1",
+                       4 * a.timeout)
+        info["reference_vs_expm_multiply"] = check.get("error")
+        info["breakdown"] = _child(["--child", "breakdown", "--mesh", str(meshes[size]),
+                                    "--t-end", repr(T)], "1", a.timeout)
+        infos[size] = info
+        print(json.dumps(info), flush=True)
+        large = size > 100_000
+        for threads in (["1"] if large else a.threads):
+            tools = [t for t in tool_list(a.quick, threads, large)
+                     if not any(x in label(*t) for x in a.exclude)]
+            for rep in range(a.first_rep, a.first_rep + (1 if large else a.reps)):
+                order = tools if rep % 2 == 0 else tools[::-1]   # alternate the order too
+                for tool, setting in order:
+                    if tool == "curvedspin":
+                        row = curvedspin_run(meshes[size], T, setting, threads, work,
+                                             problem, 4 * a.timeout if large else a.timeout)
+                    else:
+                        row = _child(["--child", tool, "--problem", str(problem),
+                                      "--setting", json.dumps(setting)], threads,
+                                     4 * a.timeout if large else a.timeout)
+                    row.update(tool=label(tool, setting), threads=threads, rep=rep,
+                               vertices=size)
+                    rows.append(row)
+                    print(json.dumps(row), flush=True)
+                    (a.out / "runs.json").write_text(json.dumps(
+                        {"info": infos[a.sizes[0]], "infos": infos, "rows": rows}, indent=1))
+        problem.unlink()
     revival = None if a.no_revival else run_revival(meshes[163842], a.timeout, work)
     if revival:
         print(json.dumps(revival), flush=True)
     meta = machine_info()
-    (a.out / "runs.json").write_text(json.dumps({"info": info, "rows": rows,
-                                                 "revival": revival, "machine": meta},
-                                                indent=1))
-    text = write_summary(rows, info, revival, meta, T, size)
+    (a.out / "runs.json").write_text(json.dumps({"info": infos[a.sizes[0]], "infos": infos,
+                                                 "rows": rows, "revival": revival,
+                                                 "machine": meta}, indent=1))
+    text = write_summary(rows, infos, revival, meta, T)
     (a.out / "summary.md").write_text(text)
-    plot(rows, a.out / "evolution.png", size)
+    plot(rows, a.out / "evolution.png", a.sizes[0])
     print(text)
     return 0
 
@@ -448,15 +466,11 @@ def summarise(rows: list[dict]) -> list[dict]:
     return out
 
 
-def write_summary(rows, info, revival, meta, T, size) -> str:
+def _size_section(rows: list[dict], info: dict, T: float, size: int) -> list[str]:
+    """One size's table, with its reference and the ratios at ≤ 1e-8."""
     summ = summarise(rows)
     lines = [f"## Wave-packet evolution: {size:,} vertices, s = 1, k = 10, width 0.3, "
              f"{SAMPLES} samples over T = {T:.5f}", "",
-             f"Machine: {meta.get('Model name')}, {meta.get('CPU(s)')} CPUs "
-             f"(nproc {meta.get('nproc')}), {meta.get('MemTotal_GiB')} GiB, "
-             f"{meta.get('date_utc')}; numpy {meta.get('numpy')}, scipy {meta.get('scipy')}, "
-             f"QuTiP {meta['versions'].get('qutip')}; curvedspin {meta.get('curvedspin_commit')}"
-             ". Shared machine: compare ratios within one run.", "",
              f"Reference: Chebyshev restarted per interval, series cut at 1e-15 (bound "
              f"{info['ref_bound']:.1e}); it differs from expm_multiply by "
              f"{info['reference_vs_expm_multiply']:.1e}. λ_max = {info['lam_max']:.6g}, "
@@ -492,6 +506,18 @@ def write_summary(rows, info, revival, meta, T, size) -> str:
         lines += ["", "Whole-process stages (one process, one BLAS thread, tolerance 1e-8): "
                   + ", ".join(f"{k} {v:.2f} s" for k, v in b["stages_s"].items())
                   + f"; {b['products']} products ({b['propagator']})."]
+    return lines + [""]
+
+
+def write_summary(rows, infos: dict, revival, meta, T) -> str:
+    lines = [f"Machine: {meta.get('Model name')}, {meta.get('CPU(s)')} CPUs "
+             f"(nproc {meta.get('nproc')}), {meta.get('MemTotal_GiB')} GiB, "
+             f"{meta.get('date_utc')}; numpy {meta.get('numpy')}, scipy {meta.get('scipy')}, "
+             f"QuTiP {meta['versions'].get('qutip')}; curvedspin {meta.get('curvedspin_commit')}"
+             ". Shared machine: compare ratios within one run.", ""]
+    for size in sorted(infos):
+        lines += _size_section([r for r in rows if r.get("vertices") == size], infos[size],
+                               T, size)
     if revival:
         lines += ["", "Revival, 163,842 vertices, s = 1, T = 2π, tolerance 1e-6: "
                   f"whole process {revival['wall_s']:.0f} s wall, "
@@ -570,7 +596,7 @@ def plot(rows: list[dict], path: Path, size: int) -> None:
     except ImportError:
         return
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    for s in summarise(rows):
+    for s in summarise([r for r in rows if r.get("vertices", size) == size]):
         if s["status"] != "ok":
             continue
         # CPU time where recorded (the load of a shared machine inflates the wall time

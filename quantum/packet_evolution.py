@@ -350,6 +350,7 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
         (lambda t, state: rec.record(t, state * np.exp(-1j * floor * t / hbar)))
     prop.run(psi, times, record, quiet=quiet, progress=progress)
     data = rec.arrays()
+    check_norm_drift(data["norm"], plan.error_estimate(), plan.name)
     data["centroid_surface"] = np.array([project_to_surface(bundle, c)[1]
                                          for c in data["centroid_xyz"]])
     data["spin"] = float(spin)
@@ -367,6 +368,29 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
             "title": f"{name}, s = {spin}, {meth}, {plan.name}", "propagator": plan.name,
             "tolerance": plan.tolerance, "error_estimate": plan.error_estimate(),
             "work": work, **superposition_records(data, records)}
+
+
+def check_norm_drift(norm, estimate: float | None, propagator: str) -> float:
+    """Warn when the recorded norms ‖ψ‖²_M drift by more than the propagator's error estimate
+    allows. An error ε in ψ moves ‖ψ‖² by at most 2ε + ε² (the propagators are unitary up to
+    ε), so a drift past 4ε + 1e-9 (a factor 2 for safety, and rounding over ~10⁴ products)
+    means the estimate is wrong — e.g. a spectral bound below the top of the spectrum, where
+    a Chebyshev series grows without bound — and the states are not to be trusted. Returns
+    the drift."""
+    import warnings
+
+    import numpy as np
+
+    norm = np.asarray(norm, dtype=float)
+    drift = float(np.max(np.abs(norm - norm[0]))) if len(norm) else 0.0
+    eps = 0.0 if estimate is None or not np.isfinite(estimate) else float(estimate)
+    allowed = 4.0 * eps + 2.0 * eps * eps + 1e-9
+    if not np.isfinite(drift) or drift > allowed * max(1.0, float(norm[0])):
+        warnings.warn(f"evolve: the norm drifted by {drift:.2g}, more than the {propagator} "
+                      f"propagator's error estimate {eps:.2g} allows: the states are not "
+                      "reliable (try --propagator cn or exact, or report it)", UserWarning,
+                      stacklevel=2)
+    return drift
 
 
 def _recorder(bundle, H, M, spin, hbar, snaps, keep_states):

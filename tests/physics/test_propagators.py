@@ -189,3 +189,28 @@ def test_bundle_evolution_against_axisym_exact_at_discretisation_error():
         assert r.to_dict()["error_estimate"] <= 1e-8
         errs.append(float(np.max(np.linalg.norm(r.data["centroid_xyz"] - exact, axis=1))))
     assert errs[1] < errs[0] / 2
+
+
+def test_a_spectral_bound_below_the_spectrum_is_caught_by_the_norm():
+    """A Chebyshev series on an interval that misses the top of the spectrum grows there
+    without bound; the norm check after a run warns instead of returning such states
+    (check_norm_drift: drift > 4ε + 1e-9), and stays silent on a correct run."""
+    import warnings
+
+    from curvedspin.quantum.packet_evolution import check_norm_drift
+
+    b = grid_bundle(sphere(1.0), 16)
+    H, M = assemble(b, 1)
+    psi = gaussian_packet(b, sphere(1.0), 1, (1.2, 0.5), 0.3, 4.0, 0.4)
+    times = np.linspace(0.0, 0.05, 11)
+    good = Chebyshev(H, M, tol=1e-10)
+    m = np.real(M.diagonal())
+    for lam, warns in ((good.lam_max, False), (0.6 * good.lam_max, True)):
+        ch = Chebyshev(H, M, tol=1e-10, lam_max=lam)
+        norms: list[float] = []
+        ch.run(psi, times, lambda t, s, norms=norms: norms.append(float(np.sum(m * np.abs(s)
+                                                                                ** 2))))
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            check_norm_drift(norms, ch.error_bound, "chebyshev")
+        assert bool(caught) == warns, (lam, norms[-1])
