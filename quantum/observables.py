@@ -81,8 +81,24 @@ def spread(bundle: DiscreteBundle, psi: np.ndarray) -> float:
 def project_to_surface(bundle: DiscreteBundle, point: np.ndarray) -> tuple[int, np.ndarray]:
     """The node nearest to ``point`` (index, position): the centroid's projection onto the
     discretised surface (to within one edge length)."""
-    i = int(np.argmin(np.sum((bundle.xyz - point) ** 2, axis=1)))
+    i = int(nearest_nodes(bundle, np.asarray(point, dtype=float)[None, :])[0])
     return i, bundle.xyz[i]
+
+
+def nearest_nodes(bundle: DiscreteBundle, points: np.ndarray) -> np.ndarray:
+    """The nearest node to each of ``points`` (m × 3), by |x − p|² = |x|² − 2x·p + |p|² in
+    blocks of points (one matrix product per block instead of a pass per point)."""
+    x = np.asarray(bundle.xyz, dtype=float)
+    x0 = x.mean(axis=0)
+    x = x - x0                 # about the nodes' mean: the cancellation is that of |x − p|²
+    x2 = np.einsum("ij,ij->i", x, x)
+    points = np.atleast_2d(np.asarray(points, dtype=float)) - x0
+    out = np.empty(len(points), dtype=np.intp)
+    step = max(1, 2**22 // max(len(x), 1))           # ≤ 4M distances (32 MB) at a time
+    for a in range(0, len(points), step):
+        p = points[a:a + step]
+        out[a:a + step] = np.argmin(x2[:, None] - 2.0 * (x @ p.T), axis=0)
+    return out
 
 
 def kinetic_momentum(bundle: DiscreteBundle, psi: np.ndarray, spin: Fraction | float,

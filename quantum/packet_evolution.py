@@ -282,7 +282,7 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
 
     from .bundle import assemble
     from .fields import discretisation_args
-    from .observables import project_to_surface, unknowns
+    from .observables import nearest_nodes, unknowns
     from .packet_launch import launch, superposition_records
     from .propagators import plan_propagator
 
@@ -351,8 +351,7 @@ def _run_bundle(manifold, mesh, spin, at, heading, wavenumber, width, times, sna
     prop.run(psi, times, record, quiet=quiet, progress=progress)
     data = rec.arrays()
     check_norm_drift(data["norm"], plan.error_estimate(), plan.name)
-    data["centroid_surface"] = np.array([project_to_surface(bundle, c)[1]
-                                         for c in data["centroid_xyz"]])
+    data["centroid_surface"] = bundle.xyz[nearest_nodes(bundle, data["centroid_xyz"])]
     data["spin"] = float(spin)
     data["dof"] = bundle.dof
     faces = bundle.info.get("faces")

@@ -287,6 +287,20 @@ def test_recorders_equal_the_observable_functions(small):
         assert np.allclose(rec.momentum[0], p, rtol=0, atol=1e-12 * np.linalg.norm(p))
 
 
+def test_nearest_nodes_equal_the_brute_force_search(small):
+    """The centroid's projection, by blocks of matrix products: the same nearest distance as
+    a pass over the nodes per point (to rounding of |x|² ≤ 4, 1e-12)."""
+    from curvedspin.quantum.observables import nearest_nodes, project_to_surface
+
+    b = small[0]
+    points = np.random.default_rng(0).standard_normal((257, 3)) * 0.8
+    got = nearest_nodes(b, points)
+    for p, i in zip(points, got, strict=True):
+        d = np.sum((b.xyz - p) ** 2, axis=1)
+        assert d[i] - d.min() < 1e-12
+    assert project_to_surface(b, points[3])[0] == got[3]
+
+
 def test_check_times():
     assert np.allclose(check_times(2.0, 0.1, 5), [0, 0.5, 1, 1.5, 2])
     with pytest.raises(EvolutionError, match="dt must be positive"):
