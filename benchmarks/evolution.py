@@ -342,8 +342,9 @@ def main(argv: list[str] | None = None) -> int:
         problem = work / f"problem-{size}.npz"
         info = _child(["--child", "export", "--mesh", str(meshes[size]), "--out",
                        str(problem), "--t-end", repr(T)], "1", 4 * a.timeout)
-        check = _child(["--child", "expm_multiply", "--problem", str(problem)], "1",
-                       4 * a.timeout)
+        check = ({} if any(x in "expm_multiply" for x in a.exclude) else  # a re-run: skip
+                 _child(["--child", "expm_multiply", "--problem", str(problem)], "1",
+                        4 * a.timeout))
         info["reference_vs_expm_multiply"] = check.get("error")
         info["breakdown"] = _child(["--child", "breakdown", "--mesh", str(meshes[size]),
                                     "--t-end", repr(T)], "1", a.timeout)
@@ -390,9 +391,12 @@ def run_revival(mesh: Path, timeout: float, work: Path) -> dict:
            *map(str, AT), "--wavenumber", str(K), "--width", str(WIDTH), "--t-end",
            repr(2 * math.pi), "--samples", str(SAMPLES), "--tolerance", "1e-6", "--out",
            str(out), "--save-states", "--quiet", "--json", "--snapshots", "2"]
-    r = run_child(cmd, thread_env("1"), 3 * timeout)
+    # 1.6e12 operations by the cost model, past the default budget (1e12, ~3 min):
+    # CURVEDSPIN_WORK_LIMIT raised for this run, as a user of the revival would
+    env = {**thread_env("1"), "CURVEDSPIN_WORK_LIMIT": "1e13"}
+    r = run_child(cmd, env, 3 * timeout)
     res = {"wall_s": r["wall_s"], "maxrss_mib": r["maxrss_mib"], "cpu_s": r["cpu_s"],
-           "cmd": " ".join(cmd[1:]),
+           "cmd": "CURVEDSPIN_WORK_LIMIT=1e13 " + " ".join(cmd[1:]),
            "returncode": r["returncode"]}
     if r["returncode"] == 0:
         import numpy as np
@@ -473,7 +477,9 @@ def _size_section(rows: list[dict], info: dict, T: float, size: int) -> list[str
              f"{SAMPLES} samples over T = {T:.5f}", "",
              f"Reference: Chebyshev restarted per interval, series cut at 1e-15 (bound "
              f"{info['ref_bound']:.1e}); it differs from expm_multiply by "
-             f"{info['reference_vs_expm_multiply']:.1e}. λ_max = {info['lam_max']:.6g}, "
+             + (f"{info['reference_vs_expm_multiply']:.1e}"
+                if info.get("reference_vs_expm_multiply") is not None else "(not checked)")
+             + f". λ_max = {info['lam_max']:.6g}, "
              f"{info['dof']:,} unknowns, {info['nnz']:,} nonzeros.", "",
              "| tool | BLAS threads | time s: median (min–max) | CPU s: median (min–max) | "
              "whole process s | max error (M norm) | estimate | peak MiB | reps |",
