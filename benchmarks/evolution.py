@@ -609,8 +609,12 @@ def plot(rows: list[dict], path: Path, size: int) -> None:
         # unevenly); hollow markers: wall time of a setting run only before CPU was recorded
         x, hollow = (s["cpu"], False) if s.get("cpu") else (s["wall"], True)
         mark = "o" if s["threads"] == "1" else "s"
+        # one colour per tool (its settings share it), filled one thread, hollow default
+        family = next((i for i, f in enumerate(("curvedspin", "expm", "qutip-krylov",
+                                                  "qutip-adams")) if s["tool"].startswith(f)), 4)
         ax.errorbar(x[0], max(s["error"], 1e-16), xerr=[[x[0] - x[1]], [x[2] - x[0]]],
-                    fmt=mark, mfc="none" if hollow else None, capsize=3,
+                    fmt=mark, color=f"C{family}",
+                    mfc="none" if hollow or s["threads"] != "1" else None, capsize=3,
                     label=f"{s['tool']} [{s['threads']}]" + (" (wall)" if hollow else ""))
     ax.axhline(1e-8, color="0.6", ls="--", lw=0.8)
     ax.set(xscale="log", yscale="log", xlabel="CPU time of the whole process (s)",
