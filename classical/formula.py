@@ -29,6 +29,7 @@ from collections.abc import Callable, Iterable
 import sympy as sp
 
 from .formula_syntax import (
+    BINARY_OPERATORS,
     MAX_DEPTH,
     MAX_LENGTH,
     MAX_MAGNITUDE,
@@ -68,8 +69,6 @@ def _min2(a: sp.Expr, b: sp.Expr) -> sp.Expr:
 
 # functions of two or more arguments, folded pairwise from the left
 VARIADIC: dict[str, Callable[[sp.Expr, sp.Expr], sp.Expr]] = {"max": _max2, "min": _min2}
-_BINARY = {ast.Add: sp.Add, ast.Sub: None, ast.Mult: sp.Mul, ast.Div: None, ast.Pow: sp.Pow}
-_MAX_POWER, _MAX_TOTAL_POWER = MAX_POWER, MAX_TOTAL_POWER
 
 
 def parse_formula(text: str, variables: Iterable[sp.Symbol | str] = ()) -> sp.Expr:
@@ -107,7 +106,7 @@ def parse_formula(text: str, variables: Iterable[sp.Symbol | str] = ()) -> sp.Ex
         if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.UAdd | ast.USub):
             val = build(node.operand)
             return -val if isinstance(node.op, ast.USub) else val
-        if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+        if isinstance(node, ast.BinOp) and isinstance(node.op, BINARY_OPERATORS):
             left, right = build(node.left), build(node.right)
             if isinstance(node.op, ast.Add):
                 return left + right
@@ -122,14 +121,14 @@ def parse_formula(text: str, variables: Iterable[sp.Symbol | str] = ()) -> sp.Ex
             # a huge integer power would make sympy expand without end
             if _constant(node.right, symbols):
                 exponent = evaluate(node.right)
-                if abs(exponent) > _MAX_POWER:
+                if abs(exponent) > MAX_POWER:
                     raise FormulaError(f"exponent {exponent:g} too large (at most "
-                                       f"{_MAX_POWER})")
+                                       f"{MAX_POWER})")
             out = left**right
             if (isinstance(out, sp.Pow) and out.exp.is_Number
-                    and abs(float(out.exp)) > _MAX_TOTAL_POWER):
+                    and abs(float(out.exp)) > MAX_TOTAL_POWER):
                 raise FormulaError(f"nested powers give exponent {out.exp} (at most "
-                                   f"{_MAX_TOTAL_POWER})")
+                                   f"{MAX_TOTAL_POWER})")
             return out
         if isinstance(node, ast.BinOp):
             raise FormulaError(f"operator {type(node.op).__name__} is not allowed "

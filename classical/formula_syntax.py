@@ -29,12 +29,12 @@ VARIADIC_NAMES = ("max", "min")       # two or more arguments, folded pairwise f
 CONSTANT_NAMES = ("pi", "e")
 BINARY_OPERATORS = (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow)
 _FUNCTION_NAMES = sorted([*FUNCTION_NAMES, *VARIADIC_NAMES])
-MAX_LENGTH = _MAX_LENGTH = 1000
+MAX_LENGTH = 1000
 MAX_DEPTH = 200           # levels of the syntax tree (a sum of n terms nests n deep)
 MAX_NODES = 600           # nodes of the syntax tree
 MAX_MAGNITUDE = 1e300     # of any subexpression without variables
-MAX_POWER = _MAX_POWER = 64
-MAX_TOTAL_POWER = _MAX_POWER**2
+MAX_POWER = 64
+MAX_TOTAL_POWER = MAX_POWER**2
 
 # the float twins of the functions (math raises ValueError outside the real domain and
 # OverflowError past the float range: both are refusals)
@@ -132,8 +132,8 @@ def syntax_tree(text: object) -> ast.Expression:
     not an expression, or too deep or large (checked without recursion)."""
     if not isinstance(text, str):
         raise FormulaError("a formula must be a string")
-    if len(text) > _MAX_LENGTH:
-        raise FormulaError(f"formula longer than {_MAX_LENGTH} characters")
+    if len(text) > MAX_LENGTH:
+        raise FormulaError(f"formula longer than {MAX_LENGTH} characters")
     if "\x00" in text:
         raise FormulaError("a formula cannot contain a NUL character")
     try:
@@ -209,8 +209,8 @@ def _evaluate(node: ast.AST) -> float:
         elif isinstance(node.op, ast.Div):
             value = a / b
         else:
-            if abs(b) > _MAX_POWER:
-                raise FormulaError(f"exponent {b:g} too large (at most {_MAX_POWER})")
+            if abs(b) > MAX_POWER:
+                raise FormulaError(f"exponent {b:g} too large (at most {MAX_POWER})")
             value = math.pow(a, b)
     elif isinstance(node, ast.Call):
         name = check_call(node)
