@@ -140,11 +140,16 @@ class Recorder:
         k = len(self.t)
         self.t.append(float(t))
         self._moments(psi)
-        self.momentum.append(kinetic_momentum(self.bundle, psi, self.spin, self.hbar))
+        self.momentum.append(self._momentum(psi))
         if k in self.snapshot_indices:
             self.snapshots[k] = density(psi)
         if self.keep_states:
             self.states.append(np.array(psi))
+
+    def _momentum(self, psi: np.ndarray) -> np.ndarray:
+        """⟨π⟩ of ψ (:func:`kinetic_momentum`); called after :meth:`_moments`, so subclasses
+        may use the sample's norm."""
+        return kinetic_momentum(self.bundle, psi, self.spin, self.hbar)
 
     def _moments(self, psi: np.ndarray) -> None:
         """Append the norm, energy, centroid and spread of ψ: :func:`norm`, :func:`energy`,

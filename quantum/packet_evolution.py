@@ -398,7 +398,7 @@ def _recorder(bundle, H, M, spin, hbar, snaps, keep_states):
     K_d = Σ_edges w_ij U_ij (x_j − x_i)_d e_i e_jᵀ, the
     same sum as :func:`~.observables.kinetic_momentum`, which rebuilds the transports at
     every sample (21 ms a sample under the profiler on 40,962 vertices: most of recording
-    101 samples). Its ``record`` repeats :meth:`Recorder.record` but for the momentum."""
+    101 samples); the rest of the record is :meth:`Recorder.record`'s."""
     import numpy as np
     import scipy.sparse as sps
 
@@ -406,31 +406,22 @@ def _recorder(bundle, H, M, spin, hbar, snaps, keep_states):
     from .observables import Recorder
 
     class PacketRecorder(Recorder):
-        def _operator(self):
-            # the three components' edge-current operators stacked: one product a sample
-            i, j = self.bundle.edges.T
-            wu = self.bundle.weights * self.bundle.transports(self.spin)
-            dx = self.bundle.xyz[j] - self.bundle.xyz[i]
-            n = self.bundle.n_nodes
-            rows = np.concatenate([i, i + n, i + 2 * n])
-            cols = np.concatenate([j, j, j])
-            vals = np.concatenate([wu * dx[:, d] for d in range(3)])
-            return sps.csr_matrix((vals, (rows, cols)), shape=(3 * n, n))
+        _K = None
 
-        def record(self, t: float, psi: np.ndarray) -> None:
-            # Recorder.record's observables, the momentum by the stacked K (as there)
-            k = len(self.t)
-            if k == 0:
-                self._K = self._operator()
-            self.t.append(float(t))
-            self._moments(psi)
+        def _momentum(self, psi: np.ndarray) -> np.ndarray:
+            if self._K is None:
+                # the three components' edge-current operators stacked: one product a sample
+                i, j = self.bundle.edges.T
+                wu = self.bundle.weights * self.bundle.transports(self.spin)
+                dx = self.bundle.xyz[j] - self.bundle.xyz[i]
+                n = self.bundle.n_nodes
+                self._K = sps.csr_matrix(
+                    (np.concatenate([wu * dx[:, d] for d in range(3)]),
+                     (np.concatenate([i, i + n, i + 2 * n]), np.concatenate([j, j, j]))),
+                    shape=(3 * n, n))
             f = obs.full_vector(self.bundle, psi)
             Kf = (self._K @ f).reshape(3, -1)
-            self.momentum.append(self.hbar * np.imag(Kf @ np.conj(f)) / self.norm[-1])
-            if k in self.snapshot_indices:
-                self.snapshots[k] = obs.density(psi)
-            if self.keep_states:
-                self.states.append(np.array(psi))
+            return self.hbar * np.imag(Kf @ np.conj(f)) / self.norm[-1]
 
     if bundle.quaternions is not None:      # a 3D fibre: the base class's general sum
         return Recorder(bundle, H, M, spin, hbar=hbar, snapshot_indices=snaps,
