@@ -115,20 +115,10 @@ def test_predicted_work_is_refused_in_under_a_second(tmp_path, capsys, monkeypat
     assert "flops" in err and not out.exists()
 
 
-@pytest.mark.parametrize("extra, message", [
-    (["--tolerance", "0"], "--tolerance 0"),
-    (["--tolerance", "-1e-8"], "--tolerance"),
-    (["--tolerance", "nan"], "--tolerance"),
-    (["--tolerance", "1"], "--tolerance 1"),
-    (["--tolerance", "1e-20"], "1e-14"),
-    (["--tolerance", "1e-8", "--propagator", "cn"], "not used by --propagator cn"),
-    (["--tolerance", "1e-8", "--dt", "0.01"], "not both"),
-    (["--save-states"], "give --out"),
-])
-def test_tolerance_and_save_states_refusals(capsys, extra, message):
-    assert main([*BASE, "--resolution", "16", *extra]) == 2
+def test_save_states_needs_an_output_file(capsys):
+    assert main([*BASE, "--resolution", "16", "--save-states"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and message in err and "Traceback" not in err
+    assert err.count("\n") == 1 and "give --out" in err and "Traceback" not in err
 
 
 def test_chebyshev_on_a_mesh_text_report(capsys):
@@ -187,6 +177,13 @@ def test_exact_propagator_plot_and_movie(tmp_path, capsys):
     (["--mesh", "x.obj"], "no such file"),
     (["--mesh", "tet.obj"], "takes a point X Y Z"),
     (["--at", "0", "0", "1"], "two surface coordinates"),
+    (["--tolerance", "0"], "--tolerance 0"),
+    (["--tolerance", "-1e-8"], "--tolerance"),
+    (["--tolerance", "nan"], "--tolerance"),
+    (["--tolerance", "1"], "--tolerance 1"),
+    (["--tolerance", "1e-20"], "1e-14"),
+    (["--tolerance", "1e-8", "--propagator", "cn"], "not used by --propagator cn"),
+    (["--tolerance", "1e-8", "--dt", "0.01"], "not both"),
 ])
 def test_bad_input_is_one_line(tmp_path, capsys, monkeypatch, extra, message):
     monkeypatch.setattr("shutil.which", lambda name: None)
