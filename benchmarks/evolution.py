@@ -351,6 +351,7 @@ def main(argv: list[str] | None = None) -> int:
         infos[size] = info
         print(json.dumps(info), flush=True)
         large = size > 100_000
+        timeout = 4 * a.timeout if large else a.timeout       # ~16x the work per tool
         for threads in (["1"] if large else a.threads):
             tools = [t for t in tool_list(a.quick, threads, large)
                      if not any(x in label(*t) for x in a.exclude)]
@@ -359,11 +360,10 @@ def main(argv: list[str] | None = None) -> int:
                 for tool, setting in order:
                     if tool == "curvedspin":
                         row = curvedspin_run(meshes[size], T, setting, threads, work,
-                                             problem, 4 * a.timeout if large else a.timeout)
+                                             problem, timeout)
                     else:
                         row = _child(["--child", tool, "--problem", str(problem),
-                                      "--setting", json.dumps(setting)], threads,
-                                     4 * a.timeout if large else a.timeout)
+                                      "--setting", json.dumps(setting)], threads, timeout)
                     row.update(tool=label(tool, setting), threads=threads, rep=rep,
                                vertices=size)
                     rows.append(row)
